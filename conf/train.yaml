@@ -11,6 +11,7 @@ defaults:
   - reward: hei
   - mee: alpha_beta
   - pathology: healthy
+  - assist: none
   - ppo: paper
   - mcn: paper
   - logger: csv

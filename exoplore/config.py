@@ -18,6 +18,14 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+# Hard limits of the gait and exo inputs: what the model and actuator can do. Apps refuse values
+# beyond them even with allow_extrapolation (exoplore/ranges.py); training ranges lie inside.
+STRIDE_LIMIT = (0.05, 2.0)  # stride ratio (x 1.34 m)
+CADENCE_LIMIT = (0.3, 2.0)  # cadence ratio (x 1/1.1 s)
+GAIN_LIMIT = (0.0, 100.0)  # exo gain, N m
+DELAY_LIMIT = (0.0, 0.5)  # exo delay, s
+SEED_MAX = 2**32 - 1  # numpy's legacy seeding takes [0, 2**32 - 1]
+
 
 class ConfigError(ValueError):
     """A config value outside what is allowed; the message names key, value and range."""
@@ -38,6 +46,12 @@ def check_range(key: str, value: Any, lo: float, hi: float) -> None:
               f"values in [{lo}, {hi}]")
 
 
+def check_seed(key: str, value: Any) -> None:
+    """A seed numpy and torch both accept (a negative one fails only after the env is built)."""
+    check(isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= SEED_MAX, key, value,
+          f"an integer in [0, {SEED_MAX}]")
+
+
 @dataclass
 class EnvConfig:
     """Batched gait environment: rates, horizon, gait-parameter ranges (REFERENCE sec. 3)."""
@@ -54,6 +68,10 @@ class EnvConfig:
     phase_scale: float = 0.001
     # Gait parameters start at the range means and widen to uniform over these PPO iterations.
     gait_spread_iters: list[int] = field(default_factory=lambda: [500, 2000])
+    # muscles: the MCN drives the legs (the paper); torque: ideal joint torques (diagnosis)
+    actuation: str = "muscles"
+    # walk: the reference gait (the paper); stand: hold the standing pose at speed 0 (diagnosis)
+    task: str = "walk"
 
     def __post_init__(self) -> None:
         check(self.num_envs >= 1, "env.num_envs", self.num_envs, "an integer >= 1")
@@ -62,13 +80,16 @@ class EnvConfig:
               self.control_hz, f"a positive divisor of env.sim_hz={self.sim_hz}")
         check(self.horizon_s > 0, "env.horizon_s", self.horizon_s, "> 0 seconds")
         check(0 < self.fall_height < 1.5, "env.fall_height", self.fall_height, "(0, 1.5) metres")
-        check_range("env.stride_ratio", self.stride_ratio, 0.05, 2.0)
-        check_range("env.cadence_ratio", self.cadence_ratio, 0.3, 2.0)
+        check_range("env.stride_ratio", self.stride_ratio, *STRIDE_LIMIT)
+        check_range("env.cadence_ratio", self.cadence_ratio, *CADENCE_LIMIT)
         check(self.action_scale > 0, "env.action_scale", self.action_scale, "> 0 rad")
         check(self.phase_scale > 0, "env.phase_scale", self.phase_scale, "> 0")
         spread = self.gait_spread_iters
         check(len(spread) == 2 and 0 <= spread[0] <= spread[1], "env.gait_spread_iters", spread,
               "[start, end] iterations, 0 <= start <= end")
+        check(self.actuation in ("muscles", "torque"), "env.actuation", self.actuation,
+              "'muscles' (MCN, the paper) or 'torque' (ideal joint torques)")
+        check(self.task in ("walk", "stand"), "env.task", self.task, "'walk' or 'stand'")
 
 
 @dataclass
@@ -105,8 +126,8 @@ class ExoConfig:
     thigh_mass: float = 0.3
 
     def __post_init__(self) -> None:
-        check_range("exo.gain_nm", self.gain_nm, 0.0, 100.0)
-        check_range("exo.delay_s", self.delay_s, 0.0, 0.5)
+        check_range("exo.gain_nm", self.gain_nm, *GAIN_LIMIT)
+        check_range("exo.delay_s", self.delay_s, *DELAY_LIMIT)
         check(self.signal in ("sin_r_minus_sin_l", "sin_of_difference"), "exo.signal", self.signal,
               "'sin_r_minus_sin_l' (paper) or 'sin_of_difference'")
         check(0.0 < self.filter_alpha <= 1.0, "exo.filter_alpha", self.filter_alpha, "(0, 1]")
@@ -120,6 +141,9 @@ class PPOConfig:
     """PoseNet PPO hyperparameters (paper table; REFERENCE sec. 7)."""
 
     lr: float = 5e-5
+    # linear decay of lr to lr_final over lr_decay_iters PPO iterations (None: constant lr)
+    lr_final: float | None = 2e-5
+    lr_decay_iters: int = 10005
     frames_per_batch: int = 8192
     minibatch_size: int = 1024
     epochs: int = 4
@@ -135,6 +159,8 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         check(self.lr > 0, "ppo.lr", self.lr, "> 0")
+        check(self.lr_final is None or self.lr_final > 0, "ppo.lr_final", self.lr_final, "> 0 or null")
+        check(self.lr_decay_iters >= 1, "ppo.lr_decay_iters", self.lr_decay_iters, ">= 1")
         check(self.frames_per_batch >= self.minibatch_size >= 1, "ppo.minibatch_size",
               self.minibatch_size, f"in [1, ppo.frames_per_batch={self.frames_per_batch}]")
         check(self.epochs >= 1, "ppo.epochs", self.epochs, ">= 1")
@@ -213,6 +239,7 @@ class TrainConfig:
     reward: Any = None
     mee: Any = None
     pathology: Any = None
+    assist: Any = None
     experiment_name: str = "default"
     seed: int = 0
     iterations: int = 10005
@@ -221,6 +248,7 @@ class TrainConfig:
     resume: str | None = None
 
     def __post_init__(self) -> None:
+        check_seed("seed", self.seed)
         check(self.iterations >= 1, "iterations", self.iterations, ">= 1")
         check(self.checkpoint_every >= 1, "checkpoint_every", self.checkpoint_every, ">= 1")
         check(self.torch_threads >= 1, "torch_threads", self.torch_threads, ">= 1")

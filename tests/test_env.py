@@ -7,7 +7,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-import yaml
 from torchrl.envs.utils import check_env_specs
 
 from exoplore.envs import ParamRanges, ParamSampler, make_env
@@ -18,22 +17,14 @@ torch.set_num_threads(1)
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def base_cfg(exo: str = "gems", pathology: str = "healthy") -> dict:
-    """The real config groups as one plain dict (train.yaml does not list exo/model yet)."""
+def base_cfg(exo: str = "gems", pathology: str = "healthy"):
+    """The real config tree composed by Hydra (conf/train.yaml) with these exo/pathology options."""
+    from hydra import compose, initialize_config_dir
 
-    def group(name, option):
-        return yaml.safe_load((CONF / name / f"{option}.yaml").read_text())
+    import exoplore.config  # noqa: F401  (the schema in Hydra's ConfigStore)
 
-    return {
-        "env": group("env", "walk"),
-        "model": group("model", "myolegs"),
-        "exo": group("exo", exo),
-        "reward": group("reward", "hei"),
-        "mee": group("mee", "alpha_beta"),
-        "pathology": group("pathology", pathology),
-        "mcn": group("mcn", "paper"),
-        "seed": 0,
-    }
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("train", [f"exo={exo}", f"pathology={pathology}", "env.physics_threads=1"])
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +38,8 @@ def test_check_env_specs(n, exo, pathology):
     check_env_specs(env, seed=0)
     assert env.observation_spec["observation"].shape == (n, env.layout.dim) and env.layout.dim == 409
     assert env.action_spec.shape == (n, 26)
-    assert int(env.upper_body_action_mask.sum()) == 11 and not env.upper_body_action_mask[-1]
+    # upper-body dims and the phase increment take the smaller impl noise (log-std 0.5)
+    assert int(env.upper_body_action_mask.sum()) == 12 and env.upper_body_action_mask[-1]
     td = env.reset()
     if exo == "none":
         assert torch.all(td["info", "exo_gain"] == 0)

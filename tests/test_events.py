@@ -72,3 +72,28 @@ def test_foot_targets_follow_heading():
 def test_bad_size():
     with pytest.raises(ValueError, match="num_sims"):
         GaitEvents(0, 0.1)
+
+
+def test_velocity_averages_the_last_full_cycle_and_step_error_is_latched():
+    """A COM that moves 1.0 m/s during one step and 2.0 m/s during the next, drifting 0.1 m/s
+    sideways: the cycle mean over the last two steps is their average, not the last step's."""
+    step_len, speed, width = 0.6, 1.2, 0.09
+    t, pos, contact, _ = scripted_walk(step_len, speed, width)
+    n = pos.shape[1]
+    T = step_len / speed
+    fwd = np.where(np.floor(t / T) % 2 == 0, 1.0, 2.0)  # alternating step speeds
+    x = np.concatenate([[0.0], np.cumsum(fwd[:-1] * np.diff(t))])
+    com = np.stack([x, 0.1 * t], axis=1)[:, None].repeat(n, 1)
+    ev = GaitEvents(n, step_width=2 * width)
+    heading = np.tile([1.0, 0.0], (n, 1))
+    cmd = np.full(n, step_len + 0.1)  # every step lands 0.1 m short of its target
+    ev.reset(np.arange(n), np.zeros(n), pos[0], com[0], heading, cmd, np.full(n, speed))
+    first = ev.update(np.full(n, t[1]), pos[1], contact[1], com[1], heading, cmd)
+    assert not first["cycle_complete"][0] and np.all(first["step_error"][0] == 0.0)
+    for i in range(2, len(t)):
+        out = ev.update(np.full(n, t[i]), pos[i], contact[i], com[i], heading, cmd)
+        if out["heel_strike"][0].any() and out["cycle_complete"][0]:
+            np.testing.assert_allclose(out["forward_velocity"][0], 1.5, atol=0.05)  # (1 + 2) / 2
+            np.testing.assert_allclose(out["lateral_velocity"][0], 0.1, atol=1e-9)
+            np.testing.assert_allclose(out["step_error"][0], [0.1, 0.0], atol=1e-9)
+    assert out["cycle_complete"][0]

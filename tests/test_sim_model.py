@@ -186,7 +186,7 @@ def test_pd_gains_from_the_yaml(bare_human):
     kp, kv = bare_human.pd_gains()
     names = bare_human.dof_names
     gain = dict(zip(names, kp, strict=True))
-    assert gain["hip_flexion_l"] == 250 and gain["hip_adduction_r"] == 50 and gain["hip_rotation_r"] == 200
+    assert gain["hip_flexion_l"] == 250 and gain["hip_adduction_r"] == 200 and gain["hip_rotation_r"] == 50
     assert gain["knee_angle_r"] == 250 and gain["lumbar_bending"] == 200 and gain["arm_rot_l"] == 30
     assert all(kp[d] == 0 for d in bare_human.dep_dofs) and np.all(kp[:6] == 0)
     np.testing.assert_allclose(kv, np.sqrt(2 * kp))

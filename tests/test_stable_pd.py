@@ -63,7 +63,7 @@ def myolegs_names():
 
 def test_gains_by_name_patterns():
     kp = dict(zip(myolegs_names(), gains_by_name(myolegs_names(), DEFAULT_KP), strict=True))
-    assert (kp["hip_flexion_r"], kp["hip_adduction_r"], kp["hip_rotation_r"]) == (250, 50, 200)
+    assert (kp["hip_flexion_r"], kp["hip_adduction_r"], kp["hip_rotation_r"]) == (250, 200, 50)
     assert kp["knee_angle_r"] == 250 and kp["ankle_angle_r"] == 250 and kp["lumbar_extension"] == 200
     # Knee/patella DoFs slaved by equality constraints and the root stay unactuated.
     assert kp["knee_angle_translation2_r"] == kp["knee_angle_beta_rotation1_r"] == kp["root"] == 0

@@ -10,8 +10,8 @@ activation_dynamics: false # false: ctrl = activation; true: MuJoCo's activation
 # names the knee only, not the knee/patella DoFs slaved to it.
 kp:
   hip_flexion_*: 250.0
-  hip_adduction_*: 50.0
-  hip_rotation_*: 200.0
+  hip_adduction_*: 200.0   # impl: the authors list the hip ball joint "250 50 200" as (flexion, rotation, adduction)
+  hip_rotation_*: 50.0
   knee_angle_[rl]: 250.0
   ankle_angle_*: 250.0
   subtalar_angle_*: 250.0  # ours: like the ankle

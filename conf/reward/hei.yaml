@@ -1,36 +1,12 @@
-# Paper full reward (REFERENCE sec. 4): w_gait r_gait + w_arm r_arm + w_energy r_energy + w_HEI r_HEI.
-# Terms are exoplore.rewards.REWARD_TERMS names (or `_target_: pkg.mod.Class` for a plug-in);
-# every other key of an entry is a constructor constant (defaults = the paper's table).
-combine: sum
+# Full reward (paper; authors' implemented form, REFERENCE sec. 4):
+#   r = 2 r_step r_vel r_head r_sway + w_arm r_arm + w_energy r_energy + w_HEI r_HEI
+defaults:
+  - base
+  - _self_
 terms:
-  gait:
-    name: gait
-    weight: 1.0
-    sigma_step: 1.581
-    sigma_vel: 3.162
-    sigma_head: 4.0
-    lambda_r: 0.018
-    lambda_v: 0.0105
-    lambda_w: 0.045
-    k_alive: 0.1
-    sigma_sway: 0.816
-    delta_pelvis: 10.0   # degrees
-    delta_spine: 3.0     # degrees
-    delta_foot: 12.0     # degrees
-  arm:
-    name: arm
-    weight: 1.0
-    sigma_arm: 1.0
-  energy:
-    name: energy
-    weight: 0.35
-    k_energy: 0.2
-    curve: linear        # paper form 1 - k*E; `piecewise` = implementation curve
   hei:
     name: hei
     weight: 0.1
-    gain_scale_nm: 30.0  # HEI divides by the unscaled gain k = kappa / 30 Nm
-# Implementation curriculum: weights ramp over PPO iterations 2000-3000 (end = the term's weight).
-curriculum:
-  arm: {start: 0.1, end: 1.0, from_iter: 2000, to_iter: 3000}
-  energy: {start: 0.1, end: 0.35, from_iter: 2000, to_iter: 3000}
+    form: multiplicative # mean over sides of exp(min(0, P_k) / (5 k)), k = kappa / 30 Nm
+    z_scale: 5.0
+    gain_scale_nm: 30.0

@@ -18,9 +18,12 @@ Definitions (ours where the paper is silent):
   strike;
 - ``step_length`` at a strike: the distance from the other heel to the striking heel along
   the heading, held until the next strike;
-- ``forward_velocity``: the mean forward COM velocity over the last gait cycle, i.e. between
-  the strike two strikes ago and this one (two steps); before two strikes since reset, the
-  mean since reset (time floored at ``min_elapsed``);
+- ``step_error`` at a strike: |striking heel - its target| along the heading and sideways,
+  held until the next strike; (0, 0) before the episode's first strike;
+- ``forward_velocity`` / ``lateral_velocity``: the mean COM velocity along / across the heading
+  over the last gait cycle, i.e. between the strike two strikes ago and this one (two steps,
+  one full cycle); before that, over the time since reset (floored at ``min_elapsed``);
+- ``cycle_complete``: a full cycle (three strikes) has been seen since reset;
 - ``cycle_count``: right heel strikes since reset.
 """
 
@@ -62,13 +65,15 @@ class GaitEvents:
         self.foot_pos = np.zeros((n, 3))
         self.foot_target = np.zeros((n, 3))
         self.step_length = np.zeros(n)
+        self.step_error = np.zeros((n, 2))
         self.cycle_count = np.zeros(n, dtype=np.int64)
         self.forward_velocity = np.zeros(n)
-        # last two strikes (any foot): time and COM x, newest in column 0
-        self._strike_t = np.full((n, 2), np.nan)
-        self._strike_x = np.full((n, 2), np.nan)
+        self.lateral_velocity = np.zeros(n)
+        # last three strikes (any foot): time and COM (x, y), newest in column 0
+        self._strike_t = np.full((n, 3), np.nan)
+        self._strike_x = np.full((n, 3, 2), np.nan)
         self._t0 = np.zeros(n)
-        self._x0 = np.zeros(n)
+        self._x0 = np.zeros((n, 2))
 
     def reset(
         self,
@@ -90,12 +95,14 @@ class GaitEvents:
         self.foot_pos[ids] = foot_pos[:, 0]
         self.foot_target[ids] = target[:, 0]
         self.step_length[ids] = step_length
+        self.step_error[ids] = 0.0
         self.cycle_count[ids] = 0
         self.forward_velocity[ids] = forward_velocity
+        self.lateral_velocity[ids] = 0.0
         self._strike_t[ids] = np.nan
         self._strike_x[ids] = np.nan
         self._t0[ids] = t
-        self._x0[ids] = com_x
+        self._x0[ids] = _plane(com_x)
 
     def update(
         self,
@@ -120,25 +127,51 @@ class GaitEvents:
             self.foot_target[rows] = target[rows, s]
             d = foot_pos[rows, s, :2] - foot_pos[rows, 1 - s, :2]
             self.step_length[rows] = (d * heading[rows]).sum(axis=1)
-            self._strike_t[rows, 1] = self._strike_t[rows, 0]
-            self._strike_x[rows, 1] = self._strike_x[rows, 0]
+            miss = self.foot_pos[rows, :2] - self.foot_target[rows, :2]
+            self.step_error[rows] = np.abs(_along_across(miss, heading[rows]))
+            self._strike_t[rows, 1:] = self._strike_t[rows, :-1]
+            self._strike_x[rows, 1:] = self._strike_x[rows, :-1]
             self._strike_t[rows, 0] = t[rows]
-            self._strike_x[rows, 0] = com_x[rows]
+            self._strike_x[rows, 0] = _plane(com_x)[rows]
         self.cycle_count += strike[:, 0]
-        full = np.isfinite(self._strike_t[:, 1]) & any_strike
-        since_reset = ~np.isfinite(self._strike_t[:, 1])
+        complete = self.cycle_complete()
+        full = complete & any_strike
+        since_reset = ~complete
         if full.any():
-            dt = self._strike_t[full, 0] - self._strike_t[full, 1]
-            self.forward_velocity[full] = (self._strike_x[full, 0] - self._strike_x[full, 1]) / dt
+            dt = self._strike_t[full, 0] - self._strike_t[full, 2]
+            v = (self._strike_x[full, 0] - self._strike_x[full, 2]) / dt[:, None]
+            self.forward_velocity[full], self.lateral_velocity[full] = _along_across(v, heading[full]).T
         if since_reset.any():
             elapsed = np.maximum(t[since_reset] - self._t0[since_reset], self.min_elapsed)
-            self.forward_velocity[since_reset] = (com_x[since_reset] - self._x0[since_reset]) / elapsed
+            v = (_plane(com_x)[since_reset] - self._x0[since_reset]) / elapsed[:, None]
+            fwd, lat = _along_across(v, heading[since_reset]).T
+            self.forward_velocity[since_reset] = fwd
+            # a 1-D com_x carries no lateral position (callers that give x only)
+            self.lateral_velocity[since_reset] = lat if np.ndim(com_x) == 2 else 0.0
         return {
             "heel_strike": strike,
             "foot_pos": self.foot_pos.copy(),
             "foot_target": self.foot_target.copy(),
             "step_length": self.step_length.copy(),
+            "step_error": self.step_error.copy(),
             "forward_velocity": self.forward_velocity.copy(),
+            "lateral_velocity": self.lateral_velocity.copy(),
             "cycle_count": self.cycle_count.copy(),
+            "cycle_complete": complete,
             "next_foot_target": target,
         }
+
+    def cycle_complete(self) -> np.ndarray:
+        """(N,) bool: three strikes (one full gait cycle) since reset."""
+        return np.isfinite(self._strike_t[:, 2])
+
+
+def _plane(com: np.ndarray) -> np.ndarray:
+    """(N,) forward positions or (N, 2) ground-plane positions -> (N, 2)."""
+    com = np.asarray(com, dtype=float)
+    return np.stack([com, np.zeros_like(com)], axis=1) if com.ndim == 1 else com[:, :2]
+
+
+def _along_across(v: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """(N, 2) ground-plane vectors -> (N, 2) components along the heading and to its left."""
+    return np.stack([(v * heading).sum(1), heading[:, 0] * v[:, 1] - heading[:, 1] * v[:, 0]], axis=1)

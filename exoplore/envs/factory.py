@@ -19,6 +19,7 @@ from exoplore.envs.gait_env import GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
 from exoplore.sim.model import build_model
 from exoplore.sim.physics import DEFAULT_FIELDS, BatchBackend
+from exoplore.sim.root_assist import make_root_assist
 from exoplore.sim.stable_pd import DEFAULT_KP
 
 
@@ -102,6 +103,9 @@ def make_env(
         exo_cfg=exo_cfg,
         pathology=pathology,
         activation_fn=None,
+        assist=make_root_assist(_plain(_get(cfg, "assist")), n),
+        actuation=env_cfg.actuation,
+        task=env_cfg.task,
         seed=seed,
     )
     if mcn is None:

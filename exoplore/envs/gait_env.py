@@ -33,6 +33,7 @@ tuple per sim and control step, at a random substep (zeros after a reset); and `
 | joint_angles         | [25]    | PD DoF angles (rad), ``env.pd_names`` order                   |
 | activations          | [80]    | muscle activations at the last substep                        |
 | fall / unstable      | [] bool | why a sim terminated                                          |
+| root_assist          | []      | strength of the virtual root assist (0 without; training only) |
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from exoplore.sim.muscles import muscle_table
 
 HEAD = OBS_BODIES.index("head")
 FEET = (OBS_BODIES.index("calcn_r"), OBS_BODIES.index("calcn_l"))
+PELVIS = OBS_BODIES.index("pelvis")
 EXTRA_INFO = {  # key -> (per-sim shape, dtype)
     "step_length": ((), torch.float32),
     "cycle_count": ((), torch.int64),
@@ -72,6 +74,7 @@ EXTRA_INFO = {  # key -> (per-sim shape, dtype)
     "activations": ((80,), torch.float32),
     "fall": ((), torch.bool),
     "unstable": ((), torch.bool),
+    "root_assist": ((), torch.float32),
 }
 
 
@@ -115,12 +118,13 @@ class GaitEnv(EnvBase):
         self.related_dofs = torch.as_tensor(sim.related_rows, dtype=torch.long)
         mask = np.zeros(self.act_dim, bool)
         mask[[i for i, name in enumerate(sim.pd_names) if name in sim.human.upper_joint_names]] = True
+        mask[-1] = True  # the phase increment: impl noise 0.5 on every dim but the legs'
         self.upper_body_action_mask = torch.as_tensor(mask)
         sim.activation_fn = self._activations
         if mee_model is not None:
             sim.mee_fn = self._mee
             sim.mee_keys = tuple(getattr(mee_model, "in_keys", ("activation",))) or ("activation",)
-        self._prev_head = np.zeros((n, 2, 3))
+        self._prev_vel = np.zeros((n, 3, 3))  # head linear, head angular, pelvis linear
         self._mirrored = np.zeros(n, bool)
         self._last_td: TensorDict | None = None
         self.term_names = self._term_names()
@@ -224,24 +228,27 @@ class GaitEnv(EnvBase):
                 reset_ids,
                 s.time[reset_ids],
                 kin["heel"][reset_ids],
-                kin["com"][reset_ids, 0],
+                kin["com"][reset_ids, :2],
                 heading[reset_ids],
                 step_len[reset_ids],
                 s.target_velocity()[reset_ids],
             )
-            self._prev_head[reset_ids, 0] = kin["lin_vel"][reset_ids, HEAD]
-            self._prev_head[reset_ids, 1] = kin["ang_vel"][reset_ids, HEAD]
+            self._prev_vel[reset_ids] = self._velocities(kin)[reset_ids]
+            e = self.events
             ev = {
                 "heel_strike": np.zeros((n, 2), bool),
-                "foot_pos": self.events.foot_pos.copy(),
-                "foot_target": self.events.foot_target.copy(),
-                "step_length": self.events.step_length.copy(),
-                "forward_velocity": self.events.forward_velocity.copy(),
-                "cycle_count": self.events.cycle_count.copy(),
+                "foot_pos": e.foot_pos.copy(),
+                "foot_target": e.foot_target.copy(),
+                "step_length": e.step_length.copy(),
+                "step_error": e.step_error.copy(),
+                "forward_velocity": e.forward_velocity.copy(),
+                "lateral_velocity": e.lateral_velocity.copy(),
+                "cycle_count": e.cycle_count.copy(),
+                "cycle_complete": e.cycle_complete(),
                 "next_foot_target": foot_targets(kin["heel"], heading, step_len, s.step_width),
             }
         else:
-            ev = self.events.update(s.time, kin["heel"], kin["contact"], kin["com"][:, 0], heading, step_len)
+            ev = self.events.update(s.time, kin["heel"], kin["contact"], kin["com"][:, :2], heading, step_len)
         cyc = np.mod(s.phase, 1.0)
         mirrored = cyc >= 0.5
         next_side = np.where(mirrored, 0, 1)  # left strikes next in the first half of the cycle
@@ -270,13 +277,18 @@ class GaitEnv(EnvBase):
         )
         self._mirrored = mirrored
 
-        # head and sway
+        # head (accelerations = velocity changes over the control step) and sway
         head_rot = kin["rot"][:, HEAD]
         head_angle = np.arccos(np.clip((np.trace(head_rot, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
-        head_lin_acc = np.linalg.norm(kin["lin_vel"][:, HEAD] - self._prev_head[:, 0], axis=1) / s.dt_control
-        head_ang_acc = np.linalg.norm(kin["ang_vel"][:, HEAD] - self._prev_head[:, 1], axis=1) / s.dt_control
-        self._prev_head[:, 0] = kin["lin_vel"][:, HEAD]
-        self._prev_head[:, 1] = kin["ang_vel"][:, HEAD]
+        vel = self._velocities(kin)
+        acc = (vel - self._prev_vel) / s.dt_control
+        self._prev_vel = vel
+        rel = acc[:, 0] - acc[:, 2]  # head minus pelvis, world frame
+        hx, hy = heading[:, 0], heading[:, 1]
+        lateral, forward = hx * rel[:, 1] - hy * rel[:, 0], hx * rel[:, 0] + hy * rel[:, 1]
+        head_rel_acc = np.stack([lateral, rel[:, 2], forward], 1)
+        head_ang_acc = np.linalg.norm(acc[:, 1], axis=1)
+        stance = s.expected_stance(cyc)
         rot = kin["rot"]
         pelvis_roll = np.arctan2(rot[:, 0, 2, 1], rot[:, 0, 2, 2])
         torso_roll = np.arctan2(
@@ -293,11 +305,16 @@ class GaitEnv(EnvBase):
         info = {
             "foot_pos": ev["foot_pos"],
             "foot_target": ev["foot_target"],
+            "step_error": ev["step_error"],
+            "target_stride": 2.0 * step_len,
+            "contact_mismatch": (kin["contact"] != stance).any(1),
             "forward_velocity": ev["forward_velocity"],
+            "lateral_velocity": ev["lateral_velocity"],
             "target_velocity": s.target_velocity(),
             "head_angle": head_angle,
-            "head_lin_acc": head_lin_acc,
+            "head_rel_acc": head_rel_acc,
             "head_ang_acc": head_ang_acc,
+            "cycle_complete": ev["cycle_complete"],
             "body_angle": np.stack([pelvis_roll, torso_roll, foot_yaw], 1),
             "body_angle_ref": np.zeros((n, 3)),
             "arm_q": kin["pd_q"][:, s.arm_pd],
@@ -324,6 +341,7 @@ class GaitEnv(EnvBase):
             "activations": s.last_activation,
             "fall": root_pos[:, 2] < self.fall_height,
             "unstable": out.get("unstable", np.zeros(n, bool)),
+            "root_assist": s.root_assist_level(),
         }
         spec = self.observation_spec["info"]
         info_td = TensorDict(
@@ -337,6 +355,11 @@ class GaitEnv(EnvBase):
         )
         td = TensorDict({"observation": torch.as_tensor(np.nan_to_num(obs)), "info": info_td}, batch_size=[n])
         return td, info["fall"] | info["unstable"]
+
+    @staticmethod
+    def _velocities(kin: dict) -> np.ndarray:
+        """(N, 3, 3): head linear, head angular and pelvis linear velocity (world)."""
+        return np.stack([kin["lin_vel"][:, HEAD], kin["ang_vel"][:, HEAD], kin["lin_vel"][:, PELVIS]], 1)
 
     def _pathology_obs(self) -> np.ndarray:
         p = self.sim.pathology

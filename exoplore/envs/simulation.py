@@ -7,12 +7,16 @@ One control step (REFERENCE sec. 3, ARCHITECTURE "Data flow of one control step"
    step of advance is cancelled); ``q_target = M_ref(phase) + action_scale * residual``, held
    over the control step;
 2. ``sim_hz / control_hz`` substeps, each for all N at once: stable PD on every PD DoF with
-   every known generalized force as ``tau_ext`` (passive joint forces, last substep's
-   constraint forces, passive muscle torque b, exo torque); exo controller (100 Hz inside);
-   ``tau_MCN = tau_PD[legs] - tau_exo[hips]``; muscle map ``(A, b)`` at the state; one batched
-   MCN call ``a = mcn(A, tau_MCN - b)``; ``ctrl = [a, tau_PD[upper body], tau_exo]``; physics
-   step; metabolic rate and exo power accumulated (averaged over the substeps); one
-   ``(A, b, tau_MCN)`` tuple per sim kept at a substep drawn uniformly per sim and step.
+   the passive joint forces and last substep's constraint forces as ``tau_ext``, so tau_PD is
+   the whole torque the joint needs; exo controller (100 Hz inside);
+   ``tau_MCN = tau_PD[legs] - tau_exo[hips]`` (what the muscles must add, passive force
+   included); muscle map ``(A, b)`` at the state; one batched MCN call
+   ``a = mcn(A, tau_MCN - b)`` (the passive muscle torque b counted once, here);
+   ``ctrl = [a, tau_PD[upper body], tau_exo]``; the root assist's force (if any) in
+   ``qfrc_applied``; physics step; metabolic rate and exo power accumulated (averaged over the
+   substeps); one ``(A, b, tau_MCN)`` tuple per sim kept at a substep drawn uniformly per sim
+   and step. With ``actuation="torque"`` (ideal joint torques, for diagnosis) the muscles stay
+   at zero activation and ``tau_MCN - b`` is applied directly on the leg DoFs instead.
 
 A sim whose state turns non-finite or that MuJoCo flags is fed neutral inputs (identity mass
 matrix, zero errors and controls) for the rest of the step so that it cannot poison the
@@ -43,6 +47,11 @@ from exoplore.sim.stable_pd import StablePD
 PARAM_NAMES = ("stride", "cadence", "kappa", "delay", "severity", "phase0")
 CONTACT_FORCE = 20.0  # N: vertical foot force above which a foot is in contact
 ACTION_CLIP = 10.0  # raw action range accepted (the action spec bounds)
+ACTUATIONS = ("muscles", "torque")  # torque: ideal joint torques on the legs (diagnosis)
+TASKS = ("walk", "stand")  # stand: hold the standing pose at speed 0 (a check of the learning machinery)
+# Fraction of the gait cycle a foot is in stance, from its own heel strike (phase-based
+# contact expectation for the step reward's mismatch factor; normative walking ~0.6).
+STANCE_FRACTION = 0.6
 FOOT_BODIES = (("calcn_r", "toes_r"), ("calcn_l", "toes_l"))
 # human bodies of the observation, pelvis first; exo bodies are welded and left out
 OBS_BODIES = (
@@ -168,6 +177,19 @@ class ParamSampler:
         return out
 
 
+class StandingReference:
+    """The ``ReferenceGait`` interface for ``task=stand``: the standing pose at every phase."""
+
+    def __init__(self, pose: np.ndarray) -> None:
+        self._pose = np.asarray(pose, dtype=float)
+
+    def pose(self, phase: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self._pose, (*np.atleast_1d(phase).shape, self._pose.size)).copy()
+
+    def velocity(self, phase: np.ndarray, phase_rate) -> np.ndarray:
+        return np.zeros((*np.atleast_1d(phase).shape, self._pose.size))
+
+
 class GaitSimulation:
     """N simulations of a :class:`~exoplore.sim.model.HumanModel` driven by the control loop.
 
@@ -192,6 +214,9 @@ class GaitSimulation:
         activation_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
         mee_fn: Callable[[Mapping[str, np.ndarray]], np.ndarray] | None = None,
         mee_keys: tuple[str, ...] = ("activation",),
+        assist=None,
+        actuation: str = "muscles",
+        task: str = "walk",
         seed: int = 0,
     ) -> None:
         m = human.model
@@ -205,6 +230,13 @@ class GaitSimulation:
         self.action_scale, self.phase_scale = float(action_scale), float(phase_scale)
         self.activation_fn, self.mee_fn, self.mee_keys = activation_fn, mee_fn, tuple(mee_keys)
         self.rng = np.random.default_rng(seed + 1)
+        if actuation not in ACTUATIONS:
+            raise ValueError(f"env.actuation={actuation!r} is not allowed; allowed: {', '.join(ACTUATIONS)}")
+        self.actuation = actuation
+        if task not in TASKS:
+            raise ValueError(f"env.task={task!r} is not allowed; allowed: {', '.join(TASKS)}")
+        self.task = task
+        self.assist = assist
         self.pathology = pathology
         self.params = ParamSampler(self.n, ranges, None if pathology is None else pathology.sampler, seed)
 
@@ -239,7 +271,8 @@ class GaitSimulation:
         self.spd = StablePD(kp, kv, self.dt)
         self.muscle_map = MuscleAffineMap(human, rows=human.leg_rows)
         self.related_rows = self.muscle_map.related_rows
-        self.reference = ReferenceGait(self.pd_names)
+        self.reference = (ReferenceGait(self.pd_names) if task == "walk" else
+                          StandingReference(human.standing_qpos[self.pd_qpos]))
         self.exo = None
         if self.exo_on:
             self.exo = DelayedOutputFeedback(
@@ -289,13 +322,22 @@ class GaitSimulation:
         self.last_activation = np.zeros((n, len(self.muscles)))
         self.exo_torque = np.zeros((n, 2))
         self.lt = np.zeros((n, len(self.muscles)))
+        self._applied_dirty = False
 
     # ------------------------------------------------------------------ parameters
     def rate(self) -> np.ndarray:
         return phase_rate(self.value["cadence"])
 
     def target_velocity(self) -> np.ndarray:
+        if self.task == "stand":
+            return np.zeros(self.n)
         return target_speed(self.value["stride"], self.value["cadence"])
+
+    def expected_stance(self, cycle_phase: np.ndarray) -> np.ndarray:
+        """(N, 2) bool: which feet (R, L) the task expects on the ground at this phase in [0, 1)."""
+        if self.task == "stand":
+            return np.ones((len(cycle_phase), 2), bool)
+        return np.stack([cycle_phase < STANCE_FRACTION, np.mod(cycle_phase + 0.5, 1.0) < STANCE_FRACTION], 1)
 
     def step_length(self) -> np.ndarray:
         return step_length(self.value["stride"])
@@ -334,8 +376,10 @@ class GaitSimulation:
         qvel[:, self.pd_dofs] = self.reference.velocity(phase0, rate)
         coupling = self.human.coupling
         qvel[:, coupling.dep_dofs] = coupling.derivative(qpos) * qvel[:, coupling.knee_dofs]
-        qvel[:, 0] = target_speed(p["stride"], p["cadence"])
+        qvel[:, 0] = self.target_velocity()[ids]
         self.backend.reset(ids, qpos, qvel)
+        if self.assist is not None:
+            self.assist.reset(ids, qpos, qvel[:, 0])
         self.phase[ids] = phase0
         self.clock[ids] = phase0
         self.time[ids] = 0.0
@@ -373,6 +417,11 @@ class GaitSimulation:
         # muscle parameters change only at resets: compare them once per control step
         curves = self.muscle_map.curves(b.gainprm, b.biasprm)
         qpos, qvel = b.qpos, b.qvel  # live views of the state
+        applied = b.qfrc_applied
+        assisting = self.assist is not None and self.assist.active
+        if not assisting and self.actuation != "torque" and self._applied_dirty:
+            applied[:] = 0.0  # the assist just switched off: drop its last force
+        self._applied_dirty = assisting or self.actuation == "torque"
         for k in range(self.substeps):
             bad = unstable | ~b.finite()
             any_bad = bad.any()
@@ -391,11 +440,11 @@ class GaitSimulation:
                 tau_exo = self.exo.step(qpos[:, self.hip_qpos])
             else:
                 tau_exo = np.zeros((n, 2))
+            # known forces: passive joint forces (the muscles' passive b is not among them: the
+            # muscle path below accounts for it) and last substep's constraint forces
             np.copyto(tau_ext, b.field("qfrc_passive"))
             if self._has_constraint:
                 tau_ext += b.field("qfrc_constraint")
-            tau_ext[:, self.leg_dofs] += b_mus
-            tau_ext[:, self.hip_dofs] += tau_exo
             bias, vel = b.qfrc_bias, qvel
             if any_bad:  # identity M, zero inputs: no NaN reaches the solve
                 bias, vel = bias.copy(), qvel.copy()
@@ -405,10 +454,17 @@ class GaitSimulation:
                                       identity=bad if any_bad else None)
             tau_mcn = tau[:, self.leg_dofs]
             tau_mcn[:, self.hip_leg_rows] -= tau_exo
-            a = self.activation_fn(terms.A, tau_mcn - b_mus)
+            if self.actuation == "torque":
+                a = np.zeros((n, len(self.muscles)))
+                applied[:, self.leg_dofs] = np.where(bad[:, None], 0.0, tau_mcn - b_mus)
+            else:
+                a = self.activation_fn(terms.A, tau_mcn - b_mus)
             if any_bad:
                 a = np.where(bad[:, None], 0.0, np.nan_to_num(a))
                 tau = np.where(bad[:, None], 0.0, tau)
+            if assisting:
+                push = self.assist.force(qpos, qvel, self.time + k * self.dt)
+                applied[:, :6] = np.where(bad[:, None], 0.0, push)
             ctrl[:, self._muscle_cols] = a
             ctrl[:, self._upper_cols] = tau[:, self._upper_dof_cols]
             if self.exo_on:
@@ -451,6 +507,12 @@ class GaitSimulation:
             else:
                 raise KeyError(f"metabolic model needs muscle state {key!r}, which the env does not provide")
         return out
+
+    def root_assist_level(self) -> np.ndarray:
+        """(N,) current root-assist strength (0 without assistance)."""
+        if self.assist is None or not self.assist.active:
+            return np.zeros(self.n)
+        return self.assist.strength(self.time)
 
     # ------------------------------------------------------------------ state read-out
     def muscle_bounds(self) -> dict[str, np.ndarray]:

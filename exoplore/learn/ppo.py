@@ -114,6 +114,17 @@ class PPO:
                                           lr=cfg.lr)
         self.num_updates = 0
 
+    def set_iteration(self, iteration: int) -> float:
+        """Learning rate for PPO iteration ``iteration``: ``lr`` decaying linearly to ``lr_final``
+        over ``lr_decay_iters`` iterations (impl: 5e-5 -> 2e-5); constant when ``lr_final`` is
+        None. Returns the rate set."""
+        final = getattr(self.cfg, "lr_final", None)
+        frac = 0.0 if final is None else min(1.0, iteration / max(int(self.cfg.lr_decay_iters), 1))
+        lr = self.cfg.lr if final is None else self.cfg.lr + frac * (final - self.cfg.lr)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        return float(lr)
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """GAE on ``batch`` (``[N, T]``, time last), then ``epochs`` shuffled minibatch passes.
 

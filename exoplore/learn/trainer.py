@@ -9,9 +9,10 @@ place, so the next collection uses it); the observation normaliser folds in the 
 curriculum sets the reward weights and the gait-parameter spread for the next iteration.
 
 Checkpoints (``<run_dir>/checkpoints``, :mod:`exoplore.learn.checkpoint`) hold the actor, critic,
-normaliser, PPO optimiser and KL coefficient, MCN and its optimiser, iteration, frame count and
-the RNG states; a run whose directory already has checkpoints (or ``resume=PATH``) continues
-from the newest valid one. The env itself is not checkpointed: a resumed run starts fresh
+normaliser, PPO optimiser and KL coefficient, MCN and its optimiser, iteration, frame count,
+the env's pathology-severity sampler (bin statistics and generator) and the RNG states; a run
+whose directory already has checkpoints (or ``resume=PATH``) continues from the newest valid
+one. The rest of the env is not checkpointed: a resumed run starts fresh
 episodes (and re-seeds the env with ``seed + iteration``), the rest continues exactly.
 """
 
@@ -102,13 +103,19 @@ def _step_key(batch: TensorDictBase, *key: str) -> TensorDictBase | torch.Tensor
     return None
 
 
+def _severity_sampler(env: EnvBase) -> Any:
+    """The env's pathology-severity sampler (``env.sim.params.severity_sampler``), else None."""
+    return getattr(getattr(getattr(env, "sim", None), "params", None), "severity_sampler", None)
+
+
 class Trainer:
     """PoseNet PPO + MCN training on a batched env; ``train()`` runs to ``cfg.iterations``.
 
     ``cfg`` is the composed ``train`` config (DictConfig). ``env`` is the batched TorchRL env
     (batch ``[N]``, key contract in ``exoplore.envs``); optional attributes it may have:
     ``upper_body_action_mask``, ``mcn`` and ``muscle_groups``, ``reward_composer``,
-    ``set_gait_param_spread``. ``tracker`` is an :class:`exoplore.tracking.Tracker` or None.
+    ``set_gait_param_spread``, ``sim.params.severity_sampler`` (fed the finished episodes'
+    ``("info", "severity")`` and lengths). ``tracker`` is an :class:`exoplore.tracking.Tracker` or None.
     """
 
     def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: str | Path, tracker: Any = None,
@@ -140,6 +147,8 @@ class Trainer:
             self.mcn_trainer = MCNTrainer(self.mcn, cfg.mcn, getattr(self.base_env, "muscle_groups", []))
         self.curriculum = Curriculum(self.base_env, GaitSpreadSchedule.from_config(cfg))
         self.episodes = EpisodeTracker(self.num_envs)
+        self.severity_sampler = _severity_sampler(self.base_env)  # None: healthy or no pathology
+        self.root_assist = getattr(getattr(self.base_env, "sim", None), "assist", None)
         self.iteration = 0
         self.frames = 0
         self._last_saved: int | None = None
@@ -191,6 +200,7 @@ class Trainer:
     def step(self) -> dict[str, float]:
         """One PPO iteration; returns its metrics (also logged)."""
         metrics = self.curriculum.apply(self.iteration)
+        metrics["ppo/lr"] = self.ppo.set_iteration(self.iteration)
         t0 = time.perf_counter()
         batch = next(self._batches)
         t_collect = time.perf_counter() - t0
@@ -224,7 +234,8 @@ class Trainer:
 
     def _batch_metrics(self, batch: TensorDictBase) -> dict[str, float]:
         reward = batch["next", "reward"].squeeze(-1)
-        lengths, returns = self.episodes.update(batch["next", "done"].squeeze(-1), reward)
+        done = batch["next", "done"].squeeze(-1)
+        lengths, returns = self.episodes.update(done, reward)
         out = {"train/reward": float(reward.mean()), "train/episodes": float(lengths.numel()),
                "train/episode_length_s": float(lengths.double().mean()) / self.control_hz
                if lengths.numel() else math.nan,
@@ -235,6 +246,41 @@ class Trainer:
         v, v_des = _step_key(batch, "info", "forward_velocity"), _step_key(batch, "info", "target_velocity")
         if v is not None and v_des is not None:
             out["train/velocity_error"] = float((v - v_des).abs().mean())
+        # finished and running episodes (the running ones at their length so far, a lower
+        # bound): long episodes that did not end in this batch still count
+        every = torch.cat([lengths.double(), self.episodes.steps.double()])
+        out["train/episode_length_all_s"] = float(every.mean()) / self.control_hz
+        out.update(self._feed_severity_sampler(batch, done, lengths))
+        out.update(self._update_root_assist(out["train/episode_length_all_s"]))
+        return out
+
+    def _update_root_assist(self, mean_episode_s: float) -> dict[str, float]:
+        """Weaken the virtual root assist once episodes are long (its own rule); log its level."""
+        assist = self.root_assist
+        if assist is None or not hasattr(assist, "update"):
+            return {}
+        changed = assist.update(self.iteration, mean_episode_s, float(self.cfg.env.horizon_s))
+        return {"assist/level": float(assist.level), "assist/decayed": float(changed)}
+
+    def _feed_severity_sampler(self, batch: TensorDictBase, done: torch.Tensor,
+                               lengths: torch.Tensor) -> dict[str, float]:
+        """Give the sampler each finished episode's (severity, length), so the adaptive mode
+        draws more of the severities the policy falls at. Returns, if adaptive, each bin's draw
+        probability and mean episode length (s; NaN before its first episode).
+
+        An episode's severity is the one at its final (done) step, before the env resets it;
+        ``severity[done]`` lists the episodes in the order of ``lengths`` (row-major, like
+        ``done.nonzero()`` in :meth:`EpisodeTracker.update`).
+        """
+        sampler, severity = self.severity_sampler, _step_key(batch, "info", "severity")
+        if sampler is None or severity is None:
+            return {}
+        sampler.update(severity.reshape(done.shape).cpu()[done.cpu()], lengths)
+        if sampler.mode != "adaptive":
+            return {}
+        out = {f"pathology/bin_p/{b}": float(p) for b, p in enumerate(sampler.bin_probabilities())}
+        out.update({f"pathology/bin_len/{b}": float(n) / self.control_hz if seen else math.nan
+                    for b, (n, seen) in enumerate(zip(sampler.bin_length, sampler.bin_seen, strict=True))})
         return out
 
     # ------------------------------------------------------------------------------- the loop
@@ -272,6 +318,8 @@ class Trainer:
             "ppo": self.ppo.state_dict(),
             "mcn_trainer": None if self.mcn_trainer is None else self.mcn_trainer.state_dict(),
             "curriculum": self.curriculum.state_dict(),
+            "severity_sampler": None if self.severity_sampler is None else self.severity_sampler.state_dict(),
+            "root_assist": None if self.root_assist is None else self.root_assist.state_dict(),
             "rng": capture_rng_state(),
             "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
         }
@@ -288,6 +336,12 @@ class Trainer:
         self.frames = int(state["frames"])
         self.curriculum.apply(self.iteration)
         self.episodes.reset()
+        # After the collector's start-up reset (its first severities come from the reseeded env),
+        # the sampler continues the checkpointed statistics and draws; older checkpoints have none.
+        if self.severity_sampler is not None and state.get("severity_sampler") is not None:
+            self.severity_sampler.load_state_dict(state["severity_sampler"])
+        if self.root_assist is not None and state.get("root_assist"):
+            self.root_assist.load_state_dict(state["root_assist"])
         restore_rng_state(state["rng"])
 
     def save(self) -> Path:

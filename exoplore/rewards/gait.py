@@ -1,6 +1,9 @@
 """Gait tracking terms: step, vel, head, sway and their product ``gait`` (paper App. Reward Design).
 
-``r_gait = r_step * r_vel * r_head * r_sway`` (REFERENCE sec. 4).
+``r_gait = r_step * r_vel * r_head * r_sway`` in the form of the authors' implementation
+(REFERENCE sec. 4): kernels ``exp(-k x^2)`` with k = 2.5 (step), 10 (vel), 4 (head), scaled
+head inputs, a linear sway excess. The paper's typeset ``exp(-(x/sigma)^2)`` with its sigmas
+is nearly flat (a 0.5 m/s speed error would still score 0.975) and is not offered.
 """
 
 from __future__ import annotations
@@ -13,98 +16,142 @@ from tensordict import TensorDictBase
 
 from exoplore.config import ConfigError
 from exoplore.rewards import keys
-from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, gaussian, read
+from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
+
+
+def kernel(x: torch.Tensor, k: float) -> torch.Tensor:
+    """``exp(-k x^2)``: the authors' tracking kernel (REFERENCE sec. 4)."""
+    return torch.exp(-k * torch.square(x))
+
+
+def _gate_until_first_cycle(td: TensorDictBase, value: torch.Tensor) -> torch.Tensor:
+    """1 until the episode's first full gait cycle is done (nothing to compare yet), then ``value``."""
+    return torch.where(read(td, keys.CYCLE_COMPLETE) > 0.5, value, torch.ones_like(value))
 
 
 @REWARD_TERMS.register("step")
 class StepReward(RewardTerm):
-    """``exp(-(|h - h_des| / sigma_step)^2)``: foot position at heel strike vs its target."""
+    """``exp(-k_step d^2) * c`` on the last heel strike's placement error (authors' form).
 
-    in_keys = (keys.FOOT_POS, keys.FOOT_TARGET)
+    Forward error ``e_f`` counts only beyond ``margin_frac`` x target stride, and then as at
+    least ``miss_floor`` m (a missed step scores ~0); lateral error counts beyond
+    ``lateral_tol_frac`` x target stride; ``c = mismatch_factor`` while a foot's contact
+    disagrees with its phase (stance/swing), else 1.
+    """
 
-    def __init__(self, sigma_step: float = 1.581) -> None:
+    in_keys = (keys.STEP_ERROR, keys.TARGET_STRIDE, keys.CONTACT_MISMATCH)
+
+    def __init__(self, k_step: float = 2.5, margin_frac: float = 0.15, miss_floor: float = 3.0,
+                 lateral_tol_frac: float = 0.01, mismatch_factor: float = 0.75) -> None:
         super().__init__()
-        check_positive("reward.step", sigma_step=sigma_step)
-        self.sigma_step = float(sigma_step)
+        check_positive("reward.step", k_step=k_step)
+        if not 0.0 <= mismatch_factor <= 1.0:
+            raise ConfigError(f"reward.step.mismatch_factor={mismatch_factor!r} is not allowed; "
+                              "allowed: [0, 1]")
+        self.k_step, self.margin_frac, self.miss_floor = float(k_step), float(margin_frac), float(miss_floor)
+        self.lateral_tol_frac, self.mismatch_factor = float(lateral_tol_frac), float(mismatch_factor)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
-        err = torch.linalg.vector_norm(read(td, keys.FOOT_POS) - read(td, keys.FOOT_TARGET), dim=-1)
-        return gaussian(err, self.sigma_step)
+        err, stride = read(td, keys.STEP_ERROR).abs(), read(td, keys.TARGET_STRIDE)
+        fwd, lat = err[..., 0], err[..., 1]
+        d_fwd = torch.where(fwd > self.margin_frac * stride, torch.clamp(fwd, min=self.miss_floor),
+                            torch.zeros_like(fwd))
+        d_lat = torch.clamp(lat - self.lateral_tol_frac * stride, min=0.0)
+        c = torch.where(read(td, keys.CONTACT_MISMATCH) > 0.5, self.mismatch_factor, 1.0)
+        return kernel(torch.sqrt(d_fwd**2 + d_lat**2), self.k_step) * c
 
 
 @REWARD_TERMS.register("vel")
 class VelocityReward(RewardTerm):
-    """``exp(-(|v - v_des| / sigma_vel)^2)``, v averaged over the last gait cycle."""
+    """``exp(-k_vel |vbar - v_des|^2)`` with a dead band ``dead_band_frac`` x target speed.
 
-    in_keys = (keys.FORWARD_VELOCITY, keys.TARGET_VELOCITY)
+    ``vbar`` = (forward, lateral) pelvis velocity averaged over the last gait cycle, v_des =
+    (target, 0); inside the dead band the error is 0 (authors' form).
+    """
 
-    def __init__(self, sigma_vel: float = 3.162) -> None:
+    in_keys = (keys.FORWARD_VELOCITY, keys.LATERAL_VELOCITY, keys.TARGET_VELOCITY)
+
+    def __init__(self, k_vel: float = 10.0, dead_band_frac: float = 0.15) -> None:
         super().__init__()
-        check_positive("reward.vel", sigma_vel=sigma_vel)
-        self.sigma_vel = float(sigma_vel)
+        check_positive("reward.vel", k_vel=k_vel)
+        if dead_band_frac < 0:
+            raise ConfigError(f"reward.vel.dead_band_frac={dead_band_frac!r} is not allowed; allowed: >= 0")
+        self.k_vel, self.dead_band_frac = float(k_vel), float(dead_band_frac)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
-        err = read(td, keys.FORWARD_VELOCITY) - read(td, keys.TARGET_VELOCITY)
-        return gaussian(err.abs(), self.sigma_vel)
+        target = read(td, keys.TARGET_VELOCITY)
+        err = torch.hypot(read(td, keys.FORWARD_VELOCITY) - target, read(td, keys.LATERAL_VELOCITY))
+        err = torch.where(err < self.dead_band_frac * target.abs(), torch.zeros_like(err), err)
+        return kernel(err, self.k_vel)
 
 
-def _alive_gaussian(x: torch.Tensor, threshold: float, sigma: float, k_alive: float) -> torch.Tensor:
-    """``k_alive + (1 - k_alive) exp(-(x/sigma)^2)`` where ``x > threshold``, else 1."""
-    falloff = k_alive + (1.0 - k_alive) * gaussian(x, sigma)
+def _alive_kernel(x: torch.Tensor, threshold: float, k: float, k_alive: float) -> torch.Tensor:
+    """``k_alive + (1 - k_alive) exp(-k x^2)`` where ``x > threshold``, else 1."""
+    falloff = k_alive + (1.0 - k_alive) * kernel(x, k)
     return torch.where(x > threshold, falloff, torch.ones_like(x))
 
 
 @REWARD_TERMS.register("head")
 class HeadReward(RewardTerm):
-    """``f_r f_v f_w`` on head angle, linear and angular acceleration (magnitudes)."""
+    """``f_rot f_lin f_ang``, each ``0.1 + 0.9 exp(-k_head x^2)`` beyond its threshold (authors' form).
 
-    in_keys = (keys.HEAD_ANGLE, keys.HEAD_LIN_ACC, keys.HEAD_ANG_ACC)
+    ``lin = |head_rel_acc * lin_weights| / lin_scale`` (pelvis-relative head acceleration,
+    axes lateral/vertical/forward), ``ang = |head angular acceleration| / ang_scale``,
+    ``rot`` = head angle (rad); 1 until the first full gait cycle.
+    """
 
-    def __init__(self, sigma_head: float = 4.0, lambda_r: float = 0.018, lambda_v: float = 0.0105,
-                 lambda_w: float = 0.045, k_alive: float = 0.1) -> None:
+    in_keys = (keys.HEAD_ANGLE, keys.HEAD_REL_ACC, keys.HEAD_ANG_ACC, keys.CYCLE_COMPLETE)
+
+    def __init__(self, k_head: float = 4.0, lambda_rot: float = 0.018, lambda_lin: float = 0.0105,
+                 lambda_ang: float = 0.045, k_alive: float = 0.1,
+                 lin_weights: tuple[float, float, float] = (2.0, 0.5, 0.5), lin_scale: float = 30.0,
+                 ang_scale: float = 500.0) -> None:
         super().__init__()
-        check_positive("reward.head", sigma_head=sigma_head)
+        check_positive("reward.head", k_head=k_head, lin_scale=lin_scale, ang_scale=ang_scale)
         if not 0.0 <= k_alive <= 1.0:
             raise ConfigError(f"reward.head.k_alive={k_alive!r} is not allowed; allowed: [0, 1]")
-        self.sigma_head, self.k_alive = float(sigma_head), float(k_alive)
-        self.thresholds = (float(lambda_r), float(lambda_v), float(lambda_w))
+        if len(lin_weights) != 3:
+            raise ConfigError(f"reward.head.lin_weights={list(lin_weights)} is not allowed; "
+                              "allowed: 3 weights (lateral, vertical, forward)")
+        self.k_head, self.k_alive = float(k_head), float(k_alive)
+        self.thresholds = (float(lambda_rot), float(lambda_lin), float(lambda_ang))
+        self.register_buffer("lin_weights", torch.tensor([float(w) for w in lin_weights]), persistent=False)
+        self.lin_scale, self.ang_scale = float(lin_scale), float(ang_scale)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
-        # |angle|: the env may write a signed angle; the accelerations are magnitudes already.
-        xs = (read(td, keys.HEAD_ANGLE).abs(), read(td, keys.HEAD_LIN_ACC).abs(),
-              read(td, keys.HEAD_ANG_ACC).abs())
+        weighted = read(td, keys.HEAD_REL_ACC) * self.lin_weights
+        lin = torch.linalg.vector_norm(weighted, dim=-1) / self.lin_scale
+        xs = (read(td, keys.HEAD_ANGLE).abs(), lin, read(td, keys.HEAD_ANG_ACC).abs() / self.ang_scale)
         out = torch.ones_like(xs[0])
         for x, lam in zip(xs, self.thresholds, strict=True):
-            out = out * _alive_gaussian(x, lam, self.sigma_head, self.k_alive)
-        return out
+            out = out * _alive_kernel(x, lam, self.k_head, self.k_alive)
+        return _gate_until_first_cycle(td, out)
 
 
 @REWARD_TERMS.register("sway")
 class SwayReward(RewardTerm):
-    """``prod_b r_b``, ``r_b = exp(-((|q_b - qbar_b| - delta_b)/sigma_sway)^2)`` outside the band.
+    """``min(1, exp(-k_sway sum_b max(0, |q_b - qbar_b| - delta_b)))`` (authors' form).
 
-    No penalty while ``|q_b - qbar_b| <= delta_b`` (the paper typesets the cases inverted;
-    REFERENCE sec. 4). Bands ``delta_*`` are in degrees as in the paper's table, angles and
-    ``sigma_sway`` in radians; bodies in ``keys.SWAY_BODIES`` order.
+    Bands ``delta_*`` in degrees, angles in radians, bodies in ``keys.SWAY_BODIES`` order;
+    1 until the first full gait cycle.
     """
 
-    in_keys = (keys.BODY_ANGLE, keys.BODY_ANGLE_REF)
+    in_keys = (keys.BODY_ANGLE, keys.BODY_ANGLE_REF, keys.CYCLE_COMPLETE)
 
-    def __init__(self, sigma_sway: float = 0.816, delta_pelvis: float = 10.0, delta_spine: float = 3.0,
+    def __init__(self, k_sway: float = 1.5, delta_pelvis: float = 10.0, delta_spine: float = 3.0,
                  delta_foot: float = 12.0) -> None:
         super().__init__()
-        check_positive("reward.sway", sigma_sway=sigma_sway)
+        check_positive("reward.sway", k_sway=k_sway)
         deltas_deg = (delta_pelvis, delta_spine, delta_foot)
         if any(d < 0 for d in deltas_deg):
             raise ConfigError(f"reward.sway deltas {deltas_deg} are not allowed; allowed: >= 0 degrees")
-        self.sigma_sway = float(sigma_sway)
+        self.k_sway = float(k_sway)
         self.register_buffer("delta", torch.tensor([math.radians(d) for d in deltas_deg]), persistent=False)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         dev = (read(td, keys.BODY_ANGLE) - read(td, keys.BODY_ANGLE_REF)).abs()
-        delta = self.delta.to(dev)
-        per_body = torch.where(dev > delta, gaussian(dev - delta, self.sigma_sway), torch.ones_like(dev))
-        return per_body.prod(dim=-1)
+        excess = torch.clamp(dev - self.delta.to(dev), min=0.0).sum(dim=-1)
+        return _gate_until_first_cycle(td, torch.clamp(torch.exp(-self.k_sway * excess), max=1.0))
 
 
 @REWARD_TERMS.register("gait")
@@ -112,7 +159,7 @@ class GaitReward(RewardTerm):
     """Product of registered terms (default step * vel * head * sway), built from the registry.
 
     Keyword constants are routed to the part whose constructor takes them, so a config can set
-    ``sigma_vel`` on ``gait`` directly; ``parts`` picks the factors (ablations).
+    ``k_vel`` on ``gait`` directly; ``parts`` picks the factors (ablations).
     """
 
     PARTS = ("step", "vel", "head", "sway")

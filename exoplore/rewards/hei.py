@@ -1,8 +1,9 @@
 """Human-exoskeleton interaction terms: ``hei`` (paper), ``assist`` and ``none`` (ablations).
 
 ``k`` below is the unscaled gain ``kappa_Nm / gain_scale_nm`` (REFERENCE sec. 2: K = 30 Nm * k;
-the authors' HEI divides by the unscaled k). Both terms switch off (hei = 1, assist = 0) when
-``kappa <= gain_eps_nm``, where the exo applies no torque and the quotient is undefined.
+the authors' HEI divides by the unscaled k). Both terms switch off when ``kappa <= gain_eps_nm``,
+where the exo applies no torque and the quotient is undefined: hei = 1 (multiplicative) or 0
+(additive), as in the authors' code and REFERENCE sec. 4; assist = 0.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from exoplore.config import ConfigError
 from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
 
@@ -33,31 +35,63 @@ class _ExoPowerTerm(RewardTerm):
 
 @REWARD_TERMS.register("hei")
 class HEIReward(_ExoPowerTerm):
-    """Resistance minimisation: ``r = 1 + (1/k) sum_{R,L} min(0, P_k)``; 1 when kappa ~ 0."""
+    """Resistance minimisation, per side averaged over R, L (authors' type 0, bounded).
+
+    ``form: multiplicative`` (default): ``mean_k exp(min(0, P_k) / (z_scale k))`` in (0, 1];
+    ``form: additive``: ``mean_k max(0, 1 + min(0, P_k) / (z_scale k))`` in [0, 1]. When
+    kappa ~ 0: 1 (multiplicative) or 0 (additive), as in the authors' code. The paper's
+    ``1 + (1/kappa) sum min(0, P_k)`` is unbounded below, so falling early would pay; both
+    forms here are bounded (REFERENCE sec. 4).
+    """
 
     where = "reward.hei"
+    FORMS = ("multiplicative", "additive")
+
+    def __init__(self, form: str = "multiplicative", z_scale: float = 5.0, gain_scale_nm: float = 30.0,
+                 gain_eps_nm: float = 1e-6) -> None:
+        super().__init__(gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
+        _check_form(self.where, form, self.FORMS)
+        check_positive(self.where, z_scale=z_scale)
+        self.form, self.z_scale = form, float(z_scale)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         power, k, on = self._gain(td)
-        r = 1.0 + torch.clamp(power, max=0.0).sum(dim=-1) / k
-        return torch.where(on, r, torch.ones_like(r))
+        x = torch.clamp(power, max=0.0) / (self.z_scale * k.unsqueeze(-1))
+        per_side = torch.exp(x) if self.form == "multiplicative" else torch.clamp(1.0 + x, min=0.0)
+        r = per_side.mean(dim=-1)
+        off = 1.0 if self.form == "multiplicative" else 0.0
+        return torch.where(on, r, torch.full_like(r, off))
 
 
 @REWARD_TERMS.register("assist")
 class AssistReward(_ExoPowerTerm):
-    """Assist maximisation: ``r = (1/Z) sum_{R,L} max(0, P_k)``, ``Z = z_scale * k``; 0 when kappa ~ 0."""
+    """Assist maximisation, per side averaged (authors' type 1); 0 when kappa ~ 0.
+
+    ``form: exponential`` (default): ``mean_k 0.5 exp(max(0, P_k) / (z_scale k))``;
+    ``form: linear``: ``mean_k max(0, P_k) / (z_scale k)``.
+    """
 
     where = "reward.assist"
+    FORMS = ("exponential", "linear")
 
-    def __init__(self, z_scale: float = 75.0, gain_scale_nm: float = 30.0, gain_eps_nm: float = 1e-6) -> None:
+    def __init__(self, form: str = "exponential", z_scale: float = 5.0, gain_scale_nm: float = 30.0,
+                 gain_eps_nm: float = 1e-6) -> None:
         super().__init__(gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
-        check_positive("reward.assist", z_scale=z_scale)
-        self.z_scale = float(z_scale)
+        _check_form(self.where, form, self.FORMS)
+        check_positive(self.where, z_scale=z_scale)
+        self.form, self.z_scale = form, float(z_scale)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         power, k, on = self._gain(td)
-        r = torch.clamp(power, min=0.0).sum(dim=-1) / (self.z_scale * k)
+        x = torch.clamp(power, min=0.0) / (self.z_scale * k.unsqueeze(-1))
+        per_side = 0.5 * torch.exp(x) if self.form == "exponential" else x
+        r = per_side.mean(dim=-1)
         return torch.where(on, r, torch.zeros_like(r))
+
+
+def _check_form(where: str, form: str, allowed: tuple[str, ...]) -> None:
+    if form not in allowed:
+        raise ConfigError(f"{where}.form={form!r} is not allowed; allowed: {', '.join(allowed)}")
 
 
 @REWARD_TERMS.register("none")

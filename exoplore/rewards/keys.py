@@ -9,11 +9,19 @@ lengths metres, velocities m/s, powers watts, the exoskeleton gain newton-metres
 |----------------------------------|-------|-----------------------------------------------------------------|
 | ("info", "foot_pos")             | [3]   | position of the foot that just struck the ground (heel strike) |
 | ("info", "foot_target")          | [3]   | its desired position for the commanded step length (h_des)     |
-| ("info", "forward_velocity")     | []    | mean forward COM velocity over the last gait cycle (v)         |
+| ("info", "step_error")           | [2]   | that strike's heel minus its target along the heading and      |
+|                                  |       | sideways, |.| in m (0, 0 until the episode's first strike)     |
+| ("info", "target_stride")        | []    | commanded stride length (two steps), m                         |
+| ("info", "contact_mismatch")     | []    | 1 if a foot touches the ground in its swing phase or is off it |
+|                                  |       | in its stance phase (reference phase), else 0                  |
+| ("info", "forward_velocity")     | []    | mean forward pelvis-COM velocity over the last gait cycle (v)  |
+| ("info", "lateral_velocity")     | []    | mean lateral velocity over the same window, m/s                |
 | ("info", "target_velocity")      | []    | commanded speed v_des = stride * cadence (REFERENCE sec. 3)    |
 | ("info", "head_angle")           | []    | head orientation wrt the progression/up frame, rad (|.| used)  |
-| ("info", "head_lin_acc")         | []    | magnitude of the head linear acceleration, m/s^2               |
+| ("info", "head_rel_acc")         | [3]   | head minus pelvis linear acceleration over the control step in |
+|                                  |       | the heading frame (lateral, vertical, forward), m/s^2          |
 | ("info", "head_ang_acc")         | []    | magnitude of the head angular acceleration, rad/s^2            |
+| ("info", "cycle_complete")       | []    | 1 once the episode's first full gait cycle is done, else 0     |
 | ("info", "body_angle")           | [3]   | sway-body angles in SWAY_BODIES order (pelvis, spine, foot)    |
 | ("info", "body_angle_ref")       | [3]   | the same angles of the normative (reference) gait at the phase |
 | ("info", "arm_q")                | [J]   | upper-arm joint angles                                          |
@@ -38,11 +46,16 @@ INFO = "info"
 
 FOOT_POS = (INFO, "foot_pos")
 FOOT_TARGET = (INFO, "foot_target")
+STEP_ERROR = (INFO, "step_error")
+TARGET_STRIDE = (INFO, "target_stride")
+CONTACT_MISMATCH = (INFO, "contact_mismatch")
 FORWARD_VELOCITY = (INFO, "forward_velocity")
+LATERAL_VELOCITY = (INFO, "lateral_velocity")
 TARGET_VELOCITY = (INFO, "target_velocity")
 HEAD_ANGLE = (INFO, "head_angle")
-HEAD_LIN_ACC = (INFO, "head_lin_acc")
+HEAD_REL_ACC = (INFO, "head_rel_acc")
 HEAD_ANG_ACC = (INFO, "head_ang_acc")
+CYCLE_COMPLETE = (INFO, "cycle_complete")
 BODY_ANGLE = (INFO, "body_angle")
 BODY_ANGLE_REF = (INFO, "body_angle_ref")
 ARM_Q = (INFO, "arm_q")
@@ -60,11 +73,16 @@ EXO_SIDES = ("R", "L")
 KEY_SHAPES: dict[tuple[str, str], tuple[int, ...]] = {
     FOOT_POS: (3,),
     FOOT_TARGET: (3,),
+    STEP_ERROR: (2,),
+    TARGET_STRIDE: (),
+    CONTACT_MISMATCH: (),
     FORWARD_VELOCITY: (),
+    LATERAL_VELOCITY: (),
     TARGET_VELOCITY: (),
     HEAD_ANGLE: (),
-    HEAD_LIN_ACC: (),
+    HEAD_REL_ACC: (3,),
     HEAD_ANG_ACC: (),
+    CYCLE_COMPLETE: (),
     BODY_ANGLE: (len(SWAY_BODIES),),
     BODY_ANGLE_REF: (len(SWAY_BODIES),),
     ARM_Q: (-1,),
@@ -118,11 +136,16 @@ def synthetic_step(n: int, num_arm_joints: int = 4, seed: int = 0) -> TensorDict
         {
             FOOT_POS[1]: r(3, scale=0.8),
             FOOT_TARGET[1]: r(3, scale=0.8),
+            STEP_ERROR[1]: r(2, scale=0.3),
+            TARGET_STRIDE[1]: r(scale=1.2, low=0.3),
+            CONTACT_MISMATCH[1]: (r() > 0.7).float(),
             FORWARD_VELOCITY[1]: r(scale=1.6),
+            LATERAL_VELOCITY[1]: r(scale=0.2, low=-0.1),
             TARGET_VELOCITY[1]: r(scale=1.6),
             HEAD_ANGLE[1]: r(scale=0.2, low=-0.1),
-            HEAD_LIN_ACC[1]: r(scale=3.0),
+            HEAD_REL_ACC[1]: r(3, scale=6.0, low=-3.0),
             HEAD_ANG_ACC[1]: r(scale=5.0),
+            CYCLE_COMPLETE[1]: (r() > 0.3).float(),
             BODY_ANGLE[1]: r(3, scale=0.6, low=-0.3),
             BODY_ANGLE_REF[1]: r(3, scale=0.2, low=-0.1),
             ARM_Q[1]: r(num_arm_joints, scale=1.0, low=-0.5),

@@ -178,7 +178,9 @@ class _BatchRecorder:
         self.k += 1
 
 
-def _build_env(generator, cfg, batch: int, horizon_s: float, seed: int | None):
+def build_eval_env(generator, cfg, batch: int, horizon_s: float, seed: int | None):
+    """The env an evaluation runs a generator in: its training config, ``horizon_s`` episodes,
+    and never a root assist (rollout, pws, sample and study all build it here)."""
     from omegaconf import OmegaConf
 
     from exoplore.envs import make_env
@@ -187,7 +189,10 @@ def _build_env(generator, cfg, batch: int, horizon_s: float, seed: int | None):
         OmegaConf.create(dict(cfg))
     node.env = node.get("env") or {}
     node.env.horizon_s = float(horizon_s)
-    return make_env(node, mcn=generator.mcn, num_envs=batch, seed=seed)
+    node.assist = "none"  # virtual root assistance is a training aid only, never in an evaluation
+    env = make_env(node, mcn=generator.mcn, num_envs=batch, seed=seed)
+    assert not env.sim.assist.active, "an evaluation env must not carry a root assist"
+    return env
 
 
 def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None = None,
@@ -217,7 +222,7 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
     if own_env:
         env_batch = opts.batch_size or int(_cfg_get(cfg, "env", "num_envs") or 64)
         env_batch = min(env_batch, n_samples)
-        env = _build_env(generator, cfg, env_batch, float(durations.max()) + 1.0, seed)
+        env = build_eval_env(generator, cfg, env_batch, float(durations.max()) + 1.0, seed)
     else:
         env.horizon_s = max(env.horizon_s, float(durations.max()) + 1.0)
     batch = env.num_envs

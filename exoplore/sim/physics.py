@@ -67,6 +67,10 @@ class PhysicsBackend(ABC):
     @abstractmethod
     def time(self) -> np.ndarray: ...        # (N,)
 
+    @property
+    @abstractmethod
+    def qfrc_applied(self) -> np.ndarray: ...  # (N, nv), writable; held until overwritten
+
     # --- derived fields at the current state ------------------------------------------------------
     @property
     @abstractmethod
@@ -159,7 +163,8 @@ class BatchBackend(PhysicsBackend):
         self.model, self.nsim = model, nsim
         self.batch = mujoco.batch.Batch(model, nsim, nthread, persistent=True)
         b = self.batch
-        self._qpos, self._qvel, self._ctrl, self._time = (b.bind(f) for f in ("qpos", "qvel", "ctrl", "time"))
+        self._qpos, self._qvel, self._ctrl, self._time, self._applied = (
+            b.bind(f) for f in ("qpos", "qvel", "ctrl", "time", "qfrc_applied"))
         self._fields = {name: b.bind(name) for name in dict.fromkeys((*fields, "M"))}
         self._gainprm = b.expand("actuator_gainprm")
         self._biasprm = b.expand("actuator_biasprm")
@@ -204,6 +209,10 @@ class BatchBackend(PhysicsBackend):
     @property
     def time(self) -> np.ndarray:
         return self._time
+
+    @property
+    def qfrc_applied(self) -> np.ndarray:
+        return self._applied
 
     # derived
     def finite(self) -> np.ndarray:
@@ -305,6 +314,7 @@ class BatchBackend(PhysicsBackend):
         self.batch.reset(ids, stage=int(mujoco.mjtStage.mjSTAGE_NONE))
         self._qpos[ids] = qpos
         self._qvel[ids] = 0.0 if qvel is None else qvel
+        self._applied[ids] = 0.0
         self.forward(ids)
         self._unstable[ids] = False
         self._warn_seen[ids] = self._warnings()[ids]

@@ -43,8 +43,8 @@ import numpy as np
 # includes inversion), toes 50, arm DoFs 100 (flex/add) and 30 (rotation, elbow, forearm).
 DEFAULT_KP: dict[str, float] = {
     "hip_flexion_*": 250.0,
-    "hip_adduction_*": 50.0,
-    "hip_rotation_*": 200.0,
+    "hip_adduction_*": 200.0,
+    "hip_rotation_*": 50.0,
     "knee_angle_[rl]": 250.0,
     "ankle_angle_*": 250.0,
     "subtalar_angle_*": 250.0,

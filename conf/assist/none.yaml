@@ -1,0 +1,2 @@
+# No virtual root assistance (the paper; every evaluation app uses this).
+name: none

@@ -1,0 +1,29 @@
+# @package _global_
+# Standing task (issue 12): the simplest balance problem, to prove the learning machinery
+# before tuning walking. Reference = the standing pose at every phase, target speed 0; the
+# human must stay up for the 20 s horizon. Ideal joint torques by default
+# (env.actuation=torque); `env.actuation=muscles` is the same task through the MCN.
+# Results: docs/walking.md.
+defaults:
+  - override /exo: none
+  - override /assist: none
+  - override /reward: base
+experiment_name: stand
+iterations: 300
+checkpoint_every: 10
+env:
+  task: stand
+  actuation: torque
+  num_envs: 32
+  horizon_s: 20.0
+ppo:
+  lr: 1.0e-4
+  lr_final: null
+  frames_per_batch: 2048
+  minibatch_size: 512
+  epochs: 6
+  log_std: 0.2
+  log_std_upper_body: -0.3
+  hidden: [256, 256, 256]
+mcn:
+  minibatch_size: 512

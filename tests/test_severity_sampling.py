@@ -1,0 +1,202 @@
+"""Adaptive pathology-severity sampling wired into training: the sampler's documented formula,
+the trainer feeding it the finished episodes' (severity, length), its bin metrics, and its state
+in the trainer checkpoint (resume, and old checkpoints without it)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import pytest
+import torch
+from torchrl.data import Unbounded
+
+from exoplore.learn.checkpoint import list_checkpoints, read_checkpoint
+from exoplore.learn.trainer import Trainer
+from exoplore.pathology.sampler import SeveritySampler
+from tests.envs_stub import PointMassGaitEnv, make_stub_env
+from tests.test_trainer import TINY
+
+torch.set_num_threads(1)
+
+BINS, TEMPERATURE, MIX, EMA = 8, 0.5, 0.1, 0.1
+# 8 sims x 32 steps per batch; horizon 4 s = 200 steps, so every episode ends on its severity.
+SMALL = TINY + ["env.num_envs=8", "ppo.frames_per_batch=256", "env.horizon_s=4.0"]
+
+
+def expected_probabilities(lengths: list[float]) -> list[float]:
+    """The module docstring's formula, by hand: p_b ∝ exp(-(len_b / mean - 1) / T), mixed with uniform."""
+    mean = sum(lengths) / len(lengths)
+    w = [math.exp(-(x / mean - 1.0) / TEMPERATURE) for x in lengths]
+    return [(1.0 - MIX) * x / sum(w) + MIX / len(lengths) for x in w]
+
+
+def make_sampler(mode: str = "adaptive", seed: int = 0) -> SeveritySampler:
+    return SeveritySampler(0.0, 1.0, mode=mode, bins=BINS, temperature=TEMPERATURE, uniform_mix=MIX,
+                           ema=EMA, seed=seed)
+
+
+# ----------------------------------------------------------------------------- the sampler alone
+def test_adaptive_sampler_moves_mass_to_bins_with_short_episodes():
+    sampler = make_sampler()
+    centres = (sampler.edges[:-1] + sampler.edges[1:]) / 2
+    lengths = [200.0 - 20.0 * b for b in range(BINS)]  # low severity walks long, high falls early
+    sampler.update(centres.repeat(3), torch.tensor(lengths).repeat(3))
+    p = sampler.bin_probabilities()
+    assert (p[1:] > p[:-1]).all() and p[4:].sum() > p[:4].sum()
+    assert p.tolist() == pytest.approx(expected_probabilities(lengths), rel=1e-12)
+    assert float(p.sum()) == pytest.approx(1.0)
+
+    # A second batch: the EMA moves each bin it hits by ema of the gap (bin 7: 60 -> 64), others stay.
+    sampler.update([centres[7], centres[7]], [90.0, 110.0])
+    lengths[7] = 60.0 + EMA * (100.0 - 60.0)
+    assert sampler.bin_length[7].item() == pytest.approx(64.0)
+    assert sampler.bin_probabilities().tolist() == pytest.approx(expected_probabilities(lengths), rel=1e-12)
+
+    # The draws follow the probabilities.
+    draws = torch.bincount(sampler.bin_of(sampler.sample(40000)), minlength=BINS).double() / 40000
+    torch.testing.assert_close(draws, sampler.bin_probabilities(), atol=0.01, rtol=0)
+
+
+def test_bins_without_episodes_count_as_average():
+    sampler = make_sampler()
+    sampler.update([0.05, 0.95], [100.0, 20.0])  # only bins 0 and 7 seen; the 6 others count as 60
+    p = sampler.bin_probabilities()
+    assert p.tolist() == pytest.approx(expected_probabilities([100.0] + [60.0] * 6 + [20.0]), rel=1e-12)
+    assert p[7] > p[3] > p[0]
+
+
+# ------------------------------------------------------------------------------ through the trainer
+def length_of(severity: torch.Tensor) -> torch.Tensor:
+    """Control steps an episode of this severity lasts in :class:`SeverityStubEnv` (32 down to 4)."""
+    return 4 + torch.round(28 * (1 - severity.double())).long()
+
+
+class SeverityStubEnv(PointMassGaitEnv):
+    """The stand-in env with a pathology: every episode draws its severity in [0, 1] from
+    ``sim.params.severity_sampler`` (where the real env keeps it), reports it in
+    ``("info", "severity")`` and terminates after ``length_of(severity)`` steps; ``finished``
+    records the true (severity, length) of each episode that ended."""
+
+    def __init__(self, sampler: SeveritySampler, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.sim = SimpleNamespace(params=SimpleNamespace(severity_sampler=sampler))
+        self.severity = torch.zeros(self.num_envs)
+        self.observation_spec["info", "severity"] = Unbounded(self.batch_size)
+        self.finished: list[tuple[torch.Tensor, torch.Tensor]] = []
+
+    def _reset(self, tensordict=None, **kwargs):
+        mask = torch.ones(self.num_envs, dtype=torch.bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict["_reset"].reshape(self.num_envs)
+        self.severity[mask] = self.sim.params.severity_sampler.sample(int(mask.sum())).float()
+        out = super()._reset(tensordict, **kwargs)
+        out["info", "severity"] = self.severity.clone()
+        return out
+
+    def _step(self, tensordict):
+        out = super()._step(tensordict)
+        count = self.state[:, 3].long()
+        ended = (count >= length_of(self.severity)) | out["terminated"].squeeze(-1)
+        self.finished.append((self.severity[ended].clone(), count[ended]))
+        truncated = out["truncated"].squeeze(-1) & ~ended
+        out.update({"terminated": ended.unsqueeze(-1), "truncated": truncated.unsqueeze(-1),
+                    "done": (ended | truncated).unsqueeze(-1)})
+        out["info", "severity"] = self.severity.clone()
+        return out
+
+
+def make_trainer(cfg, run_dir, mode: str = "adaptive", seed: int = 0) -> Trainer:
+    env = SeverityStubEnv(make_sampler(mode, seed), num_envs=int(cfg.env.num_envs),
+                          control_hz=int(cfg.env.control_hz), horizon_s=float(cfg.env.horizon_s),
+                          drift_limit=float("inf"), mcn_hidden=tuple(cfg.mcn.hidden), seed=int(cfg.seed))
+    return Trainer(cfg, env, run_dir, progress=False)
+
+
+def test_trainer_feeds_the_sampler_and_logs_its_bins(compose, tmp_path):
+    trainer = make_trainer(compose(SMALL + ["iterations=3"]), tmp_path)
+    sampler, env = trainer.severity_sampler, trainer.base_env
+    assert sampler is env.sim.params.severity_sampler
+    reference = make_sampler()  # fed by hand with the env's own record, batch by batch
+    for _ in range(3):
+        metrics = trainer.step()
+        s, n = zip(*env.finished, strict=True)
+        env.finished.clear()
+        reference.update(torch.cat(s), torch.cat(n))
+        assert metrics["train/episodes"] == torch.cat(n).numel() > 0
+        torch.testing.assert_close(sampler.bin_length, reference.bin_length)
+        assert torch.equal(sampler.bin_seen, reference.bin_seen)
+    trainer.close()
+    assert sampler.bin_seen.all()
+    p = sampler.bin_probabilities()
+    assert p[BINS // 2:].sum() > p[:BINS // 2].sum() and p[-1] > p[0]  # short (severe) episodes win
+    assert [metrics[f"pathology/bin_p/{b}"] for b in range(BINS)] == pytest.approx(p.tolist())
+    assert [metrics[f"pathology/bin_len/{b}"] for b in range(BINS)] == pytest.approx(
+        (sampler.bin_length / 50.0).tolist())
+
+
+def test_uniform_sampler_is_fed_but_not_logged_and_no_sampler_is_fine(compose, tmp_path):
+    cfg = compose(SMALL + ["iterations=1"])
+    trainer = make_trainer(cfg, tmp_path / "uniform", mode="uniform")
+    metrics = trainer.step()
+    trainer.close()
+    assert trainer.severity_sampler.bin_seen.any()
+    assert not any(k.startswith("pathology/") for k in metrics)
+    trainer = Trainer(cfg, make_stub_env(cfg), tmp_path / "healthy", progress=False)
+    assert trainer.severity_sampler is None
+    metrics = trainer.step()
+    assert not any(k.startswith("pathology/") for k in metrics)
+    assert trainer.state_dict()["severity_sampler"] is None
+    trainer.close()
+
+
+def test_checkpoint_round_trips_the_sampler_state(compose, tmp_path):
+    first = make_trainer(compose(SMALL + ["iterations=2"]), tmp_path)
+    first.train()
+    first.close()
+    saved = first.severity_sampler.state_dict()
+    assert saved["bin_seen"].any()
+    path = list_checkpoints(tmp_path / "checkpoints")[-1][1]
+    on_disk = read_checkpoint(path)[0]["severity_sampler"]
+    assert torch.equal(on_disk["bin_length"], saved["bin_length"])
+    assert torch.equal(on_disk["generator"], saved["generator"])
+
+    # A resumed run (whose env starts with another seed) continues the statistics and the draws.
+    resumed = make_trainer(compose(SMALL + ["iterations=3"]), tmp_path, seed=123)
+    assert resumed.iteration == 2
+    state = resumed.severity_sampler.state_dict()
+    assert torch.equal(state["bin_length"], saved["bin_length"])
+    assert torch.equal(state["bin_seen"], saved["bin_seen"])
+    assert torch.equal(state["generator"], saved["generator"])
+    assert torch.equal(resumed.severity_sampler.sample(16), first.severity_sampler.sample(16))
+    resumed.close()
+
+    # An older checkpoint without the key still loads; the sampler keeps its own state.
+    old = read_checkpoint(path)[0]
+    del old["severity_sampler"]
+    fresh = make_trainer(compose(SMALL + ["iterations=3"]), tmp_path / "other", seed=5)
+    before = fresh.severity_sampler.state_dict()
+    fresh.load_state_dict(old)
+    assert fresh.iteration == 2
+    assert torch.equal(fresh.severity_sampler.bin_seen, before["bin_seen"])
+    assert torch.equal(fresh.severity_sampler.generator.get_state(), before["generator"])
+    fresh.close()
+
+
+def test_one_iteration_on_the_real_gait_env_with_crouch(compose, tmp_path):
+    """The real env's key contract: its sampler is found, fed the episodes' severities, checkpointed."""
+    envs = pytest.importorskip("exoplore.envs")
+    cfg = compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1",
+                   "pathology=crouch"])
+    trainer = Trainer(cfg, envs.make_env(cfg), tmp_path, progress=False)
+    sampler = trainer.severity_sampler
+    assert sampler is trainer.base_env.sim.params.severity_sampler and sampler.mode == "adaptive"
+    assert not sampler.bin_seen.any()
+    metrics = trainer.step()
+    trainer.close()
+    assert metrics["train/episodes"] > 0  # the untrained policy falls within about 1 s
+    assert sampler.bin_seen.sum() >= 2  # per-episode severities, not a constant (0 would be bin 0 only)
+    assert ((sampler.bin_length > 0) == sampler.bin_seen).all()
+    assert sum(metrics[f"pathology/bin_p/{b}"] for b in range(sampler.bins)) == pytest.approx(1.0)
+    saved = read_checkpoint(list_checkpoints(tmp_path / "checkpoints")[-1][1])[0]["severity_sampler"]
+    assert torch.equal(saved["bin_length"], sampler.bin_length) and saved["range"] == (0.55, 1.0)
