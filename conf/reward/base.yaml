@@ -10,8 +10,8 @@ terms:
     weight: 2.0
     k_step: 2.5          # exp(-2.5 d^2)
     margin_frac: 0.15    # forward step error counts beyond 0.15 x target stride ...
-    miss_floor: 3.0      # ... and then as at least 3 m
-    lateral_tol_frac: 0.01
+    miss_floor: 3.0      # ... and then as at least 3 x that margin (impl)
+    lateral_tol_frac: 0.01  # lateral error counts once above 0.01 x target stride
     mismatch_factor: 0.75
     k_vel: 10.0          # exp(-10 |vbar - v|^2), vbar over the last gait cycle
     dead_band_frac: 0.15

@@ -33,10 +33,11 @@ def _gate_until_first_cycle(td: TensorDictBase, value: torch.Tensor) -> torch.Te
 class StepReward(RewardTerm):
     """``exp(-k_step d^2) * c`` on the last heel strike's placement error (authors' form).
 
-    Forward error ``e_f`` counts only beyond ``margin_frac`` x target stride, and then as at
-    least ``miss_floor`` m (a missed step scores ~0); lateral error counts beyond
-    ``lateral_tol_frac`` x target stride; ``c = mismatch_factor`` while a foot's contact
-    disagrees with its phase (stance/swing), else 1.
+    Forward error ``e_f`` counts only beyond the margin ``m = margin_frac`` x target stride, and
+    then as at least ``miss_floor`` x m (the authors' ``max(e, 3 m)``: one missed step at a 1.34 m
+    stride still scores ~0.43); the lateral error counts once it exceeds ``lateral_tol_frac`` x
+    target stride; ``c = mismatch_factor`` while a foot's contact disagrees with its phase
+    (stance/swing), else 1.
     """
 
     in_keys = (keys.STEP_ERROR, keys.TARGET_STRIDE, keys.CONTACT_MISMATCH)
@@ -54,9 +55,9 @@ class StepReward(RewardTerm):
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         err, stride = read(td, keys.STEP_ERROR).abs(), read(td, keys.TARGET_STRIDE)
         fwd, lat = err[..., 0], err[..., 1]
-        d_fwd = torch.where(fwd > self.margin_frac * stride, torch.clamp(fwd, min=self.miss_floor),
-                            torch.zeros_like(fwd))
-        d_lat = torch.clamp(lat - self.lateral_tol_frac * stride, min=0.0)
+        margin = self.margin_frac * stride
+        d_fwd = torch.where(fwd > margin, torch.maximum(fwd, self.miss_floor * margin), torch.zeros_like(fwd))
+        d_lat = torch.where(lat > self.lateral_tol_frac * stride, lat, torch.zeros_like(lat))
         c = torch.where(read(td, keys.CONTACT_MISMATCH) > 0.5, self.mismatch_factor, 1.0)
         return kernel(torch.sqrt(d_fwd**2 + d_lat**2), self.k_step) * c
 

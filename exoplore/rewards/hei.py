@@ -16,6 +16,9 @@ from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
 
 
+EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
+
+
 class _ExoPowerTerm(RewardTerm):
     in_keys = (keys.EXO_POWER, keys.EXO_GAIN)
     where = "reward.exo_power_term"
@@ -84,7 +87,8 @@ class AssistReward(_ExoPowerTerm):
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         power, k, on = self._gain(td)
         x = torch.clamp(power, min=0.0) / (self.z_scale * k.unsqueeze(-1))
-        per_side = 0.5 * torch.exp(x) if self.form == "exponential" else x
+        # the exponent is capped so that a power spike cannot overflow float32 into inf
+        per_side = 0.5 * torch.exp(torch.clamp(x, max=EXP_CAP)) if self.form == "exponential" else x
         r = per_side.mean(dim=-1)
         return torch.where(on, r, torch.zeros_like(r))
 
