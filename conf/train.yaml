@@ -12,6 +12,7 @@ defaults:
   - mee: alpha_beta
   - pathology: healthy
   - assist: none
+  - balance: none
   - ppo: paper
   - mcn: paper
   - logger: csv

@@ -240,6 +240,7 @@ class TrainConfig:
     mee: Any = None
     pathology: Any = None
     assist: Any = None
+    balance: Any = None
     experiment_name: str = "default"
     seed: int = 0
     iterations: int = 10005

@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig
 from exoplore.envs.gait_env import GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
+from exoplore.sim.balance import make_balance
 from exoplore.sim.model import build_model
 from exoplore.sim.physics import DEFAULT_FIELDS, BatchBackend
 from exoplore.sim.root_assist import make_root_assist
@@ -106,6 +107,7 @@ def make_env(
         assist=make_root_assist(_plain(_get(cfg, "assist")), n),
         actuation=env_cfg.actuation,
         task=env_cfg.task,
+        balance=make_balance(_plain(_get(cfg, "balance"))),
         seed=seed,
     )
     if mcn is None:

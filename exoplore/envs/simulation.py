@@ -39,6 +39,7 @@ import numpy as np
 
 from exoplore.envs.mirror import other_side
 from exoplore.mee.table import muscle_geometry
+from exoplore.sim.balance import BalanceFeedback
 from exoplore.sim.exo_controller import DelayedOutputFeedback
 from exoplore.sim.muscles import MuscleAffineMap
 from exoplore.sim.reference_gait import ReferenceGait, phase_rate, step_length, target_speed
@@ -217,6 +218,7 @@ class GaitSimulation:
         assist=None,
         actuation: str = "muscles",
         task: str = "walk",
+        balance=None,
         seed: int = 0,
     ) -> None:
         m = human.model
@@ -298,6 +300,8 @@ class GaitSimulation:
         self.rest_rot = quat_to_mat(data.xquat[self.body_ids])  # (B, 3, 3)
         self.rest_rot_t = np.transpose(self.rest_rot, (0, 2, 1))
         self.step_width = float(abs(data.xpos[self.heel_ids[1], 1] - data.xpos[self.heel_ids[0], 1]))
+        # balance prior (opt-in departure from the paper): BalanceGains -> feedback on the targets
+        self.balance = None if balance is None else BalanceFeedback(self.pd_names, balance, self.step_width / 2)
 
         # per-sim state
         n = self.n
@@ -323,6 +327,7 @@ class GaitSimulation:
         self.exo_torque = np.zeros((n, 2))
         self.lt = np.zeros((n, len(self.muscles)))
         self._applied_dirty = False
+        self._prev_com = np.zeros((n, 3))
 
     # ------------------------------------------------------------------ parameters
     def rate(self) -> np.ndarray:
@@ -378,6 +383,9 @@ class GaitSimulation:
         qvel[:, coupling.dep_dofs] = coupling.derivative(qpos) * qvel[:, coupling.knee_dofs]
         qvel[:, 0] = self.target_velocity()[ids]
         self.backend.reset(ids, qpos, qvel)
+        # COM a control step back at the start speed: the balance prior's first velocity is right
+        self._prev_com[ids] = self.backend.field("subtree_com")[ids, self.root_body]
+        self._prev_com[ids, 0] -= qvel[:, 0] * self.dt_control
         if self.assist is not None:
             self.assist.reset(ids, qpos, qvel[:, 0])
         self.phase[ids] = phase0
@@ -402,6 +410,8 @@ class GaitSimulation:
         self.phase += base + dphi
         self.clock += base
         self.q_target = self.reference.pose(self.phase) + self.action_scale * action[:, : self.n_pd]
+        if self.balance is not None:
+            self.q_target += self._balance_offsets()
 
         keep = self.rng.integers(0, self.substeps, n)
         kept_ids = [np.flatnonzero(keep == k) for k in range(self.substeps)]
@@ -507,6 +517,17 @@ class GaitSimulation:
             else:
                 raise KeyError(f"metabolic model needs muscle state {key!r}, which the env does not provide")
         return out
+
+    def _balance_offsets(self) -> np.ndarray:
+        """The balance prior's target offsets from this control step's COM state."""
+        b = self.backend
+        com = np.nan_to_num(b.field("subtree_com")[:, self.root_body])
+        vel = (com - self._prev_com) / self.dt_control
+        self._prev_com = com.copy()
+        heels = np.nan_to_num(b.xpos[:, self.heel_ids])
+        quat = np.nan_to_num(b.xquat[:, self.id["pelvis"]])
+        rot = quat_to_mat(quat) @ self.rest_rot_t[0]
+        return self.balance.offsets(self.phase, com, vel, heels, rot, self.target_velocity())
 
     def root_assist_level(self) -> np.ndarray:
         """(N,) current root-assist strength (0 without assistance)."""

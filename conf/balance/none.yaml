@@ -1,0 +1,2 @@
+# No balance prior on the reference (the paper).
+name: none
