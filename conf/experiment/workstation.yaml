@@ -1,12 +1,15 @@
 # @package _global_
 # Workstation recipe (issue 12; docs/walking.md has the measurements behind each choice): learn
 # to walk on a 2-core machine with the tricks of REFERENCE sec. 14. Departures from the paper:
-# - virtual root assistance (assist=root_spring) on the pelvis orientation (stiff), lateral
-#   position and forward velocity, with no vertical spring and no fade within an episode:
-#   without support the zero-residual body falls forward in ~1 s (ideal torques too); a
-#   vertical spring lets the body hang just above the fall height with both feet dragging
-#   (measured), and a spring that fades within the episode lets it fall as soon as it fades,
-#   so the across-training decay (x0.8 once episodes exceed 0.7 of the horizon) never starts;
+# - virtual root assistance (assist=root_spring): a stiff vertical spring (10 kN/m), a pelvis
+#   orientation spring, a lateral spring and a forward velocity servo, with no fade within an
+#   episode, decayed across training (x0.8 once the mean episode exceeds 0.7 of the horizon,
+#   at least 20 iterations apart). Measured (docs/walking.md): without support the
+#   zero-residual body falls in ~1 s (ideal torques too: the PD alone neither carries the
+#   weight nor propels it); with orientation support only it still sinks in ~1.2 s; a 3 kN/m
+#   vertical spring lets it hang just above the fall height with both feet dragging; at
+#   10 kN/m it stays at 0.9 m, steps and completes gait cycles, so the step, velocity and head
+#   terms carry information from the first iteration;
 # - smaller, more frequent PPO batches with more epochs and a higher learning rate;
 # - less exploration noise (log-std 0.2 on the legs, the successor code's start value);
 # - 20 s episodes (the acceptance horizon) and an earlier widening of the gait parameters;
@@ -22,9 +25,11 @@ env:
   horizon_s: 20.0
   gait_spread_iters: [100, 500]
 assist:
-  kp_vertical: 0.0
+  kp_vertical: 10000.0
+  kv_linear: 1000.0
   kp_rotation: 3000.0
   episode_floor: 1.0
+  min_interval: 20
 ppo:
   lr: 1.0e-4
   lr_final: 5.0e-5

@@ -301,7 +301,8 @@ class GaitSimulation:
         self.rest_rot_t = np.transpose(self.rest_rot, (0, 2, 1))
         self.step_width = float(abs(data.xpos[self.heel_ids[1], 1] - data.xpos[self.heel_ids[0], 1]))
         # balance prior (opt-in departure from the paper): BalanceGains -> feedback on the targets
-        self.balance = None if balance is None else BalanceFeedback(self.pd_names, balance, self.step_width / 2)
+        self.balance = (None if balance is None else
+                        BalanceFeedback(self.pd_names, balance, self.step_width / 2))
 
         # per-sim state
         n = self.n

@@ -15,7 +15,6 @@ from exoplore.config import ConfigError
 from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
 
-
 EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
 
 
