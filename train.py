@@ -2,12 +2,14 @@
 
 Thin Hydra entry point: composes ``conf/train.yaml``, validates it and hands it to the
 library. See ``python train.py --help`` for the groups and ``--cfg job`` for the composed config.
+A bad input is one line ``error: ...`` before any work (exoplore/cli.py).
 """
 
 import hydra
 from omegaconf import DictConfig
 
-from exoplore.apps import run_train
+from exoplore.apps import run_train  # also stores train_schema
+from exoplore.cli import launch
 
 
 @hydra.main(config_path="conf", config_name="train", version_base="1.3")
@@ -16,4 +18,4 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    launch(main, __file__, "train", "exoplore.apps:validate_train")

@@ -28,6 +28,7 @@ grid:
 kappa: 0.0                   # Alg. 2 evaluates without assistance
 delay: 0.0
 severity: null
+allow_extrapolation: false   # grid/exo outside the generator's training ranges: a warning, not an error
 method: argmin               # argmin (paper) | quadratic | ralston (fit of the speed-CoT curve)
 bin_width: 0.05              # m/s bins of the lower envelope
 speed_from: commanded        # commanded L x f of the grid (paper) | measured from the kept cycles

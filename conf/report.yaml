@@ -5,6 +5,10 @@
 # curves/<metric>.png, and whatever the results allow: mee_selection* (PWS per (alpha, beta)),
 # optimum_table.csv + optimum_vs_speed.png, hei_vs_speed.png; report.json lists failed/missing
 # jobs and the tables skipped for lack of results (see exoplore/report.py).
+defaults:
+  - report_schema
+  - _self_
+
 sweeps: ???              # a sweep dir or a list of them
 label_by: null           # keys naming a job in tables/legends (group choice or config key,
                          #   looked up in the generator's training job for rollouts); null = swept keys

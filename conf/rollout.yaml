@@ -24,6 +24,7 @@ cadence: 1.0                 # cadence ratio (x 1/1.1 s); step frequency = 1.82 
 kappa: 0.0                   # exo gain (N m)
 delay: 0.0                   # exo delay (s)
 severity: null               # pathology severity; null = the pathology group's sampler
+allow_extrapolation: false   # inputs outside the generator's training ranges: a warning, not an error
 samples: null                # list of {stride, cadence, kappa, delay, severity}; overrides the above
 
 rollout:                     # REFERENCE sec. 8: skip 3 s and 5 cycles, keep 10

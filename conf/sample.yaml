@@ -31,6 +31,7 @@ bounds:                      # paper box; +bounds.severity=[low,high] overrides 
   kappa: [0.0, 21.0]         # exo gain (N m)
   delay: [0.0, 0.5]          # exo delay (s)
 dataset_dir: null            # null: <run dir>/dataset; an existing dataset dir is resumed
+allow_extrapolation: false   # bounds beyond the generator's training ranges: a warning (also in the manifest)
 speed_column: commanded      # dataset 'speed': commanded (from the ratios, as the optimiser) | measured
 progress: true               # tqdm bar over samples
 

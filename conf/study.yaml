@@ -5,6 +5,7 @@
 # Writes pathology_fits.csv (slope, R^2, CoT CV per preset and seed), pathology_optimal_gain.csv,
 # pathology_gain_vs_severity.png, pathology_cv.png and study_summary.json (exoplore/optimize/pathology_study.py).
 defaults:
+  - study_schema                   # typed keys (exoplore/optimize/app_config.py)
   - surrogate_loss: huber        # huber (paper) | mse | pseudo_huber | cauchy
   - _self_
 

@@ -14,6 +14,10 @@ with its CSV) and, with ``video.enabled``, ``video_<i>.mp4|gif``.
 that has ``generator.pt`` but no ``pws.json`` (or all with ``recompute``), written into the job
 directory, then Alg. 1 (``select_mee_params`` + ``write_selection``) into ``out_dir``.
 
+Both check every input first (``check_rollout``, ``check_pws``: config, generator files, samples
+or grid against the generator's training ranges, exoplore/ranges.py); the warnings of an allowed
+extrapolation go into summary.json / pws.json.
+
 Simulation groups: with ``config_from_generator`` (default) the env/model/exo/reward/mee/
 pathology/mcn groups come from the config the trainer stored in the generator
 (``meta["config"]``), so the rollout matches training; ``env.num_envs`` and
@@ -25,13 +29,24 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.rollout.runner import RolloutOptions, RolloutResult, commanded_gait, measures_rows, rollout
+from exoplore.config import ConfigError, check
+from exoplore.eval_config import validate_eval  # also stores rollout_schema, pws_schema
+from exoplore.rollout.runner import (
+    SAMPLE_KEYS,
+    RolloutOptions,
+    RolloutResult,
+    commanded_gait,
+    measures_rows,
+    normalize_samples,
+    rollout,
+)
 from exoplore.tables import write_rows
 
 log = logging.getLogger(__name__)
@@ -92,27 +107,76 @@ def write_cycle_figures(result: RolloutResult, i: int, out_dir: Path) -> dict[st
     return files
 
 
-def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True) -> dict[str, Any]:
-    """The ``rollout.py`` app (module docstring); returns the summary written to summary.json."""
+@dataclass
+class EvalPlan:
+    """What the checks of rollout.py / pws.py found: the loaded generator(s), the simulation, the
+    samples and the warnings of allowed extrapolation (written into the app's outputs)."""
+
+    generator: Any = None
+    sim: DictConfig | None = None
+    samples: list[dict] = field(default_factory=list)
+    warnings: dict[str, list[str]] = field(default_factory=dict)  # generator path -> warnings
+
+
+def load_checked_generator(path: str | Path, key: str = "generator") -> Any:
+    """The generator at ``path``; a file that is not one is a ConfigError naming ``key``."""
     from exoplore.learn.export import load_generator
+
+    try:
+        return load_generator(path)
+    except ValueError as err:
+        text = str(err).removeprefix(str(path)).lstrip()  # the message starts with the path
+        raise ConfigError(f"{key}={str(path)!r} {text}") from None
+
+
+def check_gait_inputs(cfg: DictConfig, generator: Any, sim: DictConfig,
+                      inputs: list[tuple[str, str, Any]]) -> list[str]:
+    """``(input, key, value)`` against the generator's training ranges and the limits of ``sim``
+    (exoplore/ranges.py); returns the warnings of allowed extrapolation."""
+    from exoplore.ranges import check_inputs, generator_ranges
+
+    trained, hard = generator_ranges(generator, sim)
+    return check_inputs(inputs, trained, hard, bool(cfg.get("allow_extrapolation", False)))
+
+
+def sample_inputs(cfg: DictConfig, samples: list[dict]) -> list[tuple[str, str, Any]]:
+    """The (input, key, value) triples of rollout samples: ``kappa`` or ``samples[i].kappa``."""
+    columns = normalize_samples(samples)  # ValueError naming the sample for a bad or missing value
+    prefix = (lambda i: f"samples[{i}].") if cfg.get("samples") else (lambda i: "")
+    return [(k, f"{prefix(i)}{k}", float(columns[k][i])) for i in range(len(samples)) for k in SAMPLE_KEYS]
+
+
+def check_rollout(cfg: DictConfig) -> EvalPlan:
+    """Every input of rollout.py before any rollout: config, generator file, samples and ranges."""
+    validate_eval(cfg)
+    samples = _samples(cfg)
+    video = cfg.video
+    check(not video.enabled or video.sample < len(samples), "video.sample", video.sample,
+          f"a sample index in [0, {len(samples)})")
+    generator = load_checked_generator(cfg.generator)
+    sim = simulation_config(cfg, generator)
+    warnings = check_gait_inputs(cfg, generator, sim, sample_inputs(cfg, samples))
+    return EvalPlan(generator, sim, samples, {str(cfg.generator): warnings})
+
+
+def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
+                plan: EvalPlan | None = None) -> dict[str, Any]:
+    """The ``rollout.py`` app (module docstring); returns the summary written to summary.json."""
     from exoplore.rollout.cycles import summarize
     from exoplore.rollout.trajectory import save_trajectory
 
+    plan = plan or check_rollout(cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    generator = load_generator(cfg.generator)
-    samples = _samples(cfg)
     video = cfg.video
-    if video.enabled and video.sample >= len(samples):
-        raise SystemExit(f"config error: video.sample={video.sample} is not allowed; allowed: a sample index "
-                         f"in [0, {len(samples)})")
-    result = rollout(generator, simulation_config(cfg, generator), samples,
+    result = rollout(plan.generator, plan.sim, plan.samples,
                      options=RolloutOptions.from_config(cfg.rollout), progress=progress,
                      record_qpos=[video.sample] if video.enabled else ())
     for i, traj in enumerate(result.trajectories):
         save_trajectory(traj, out / "trajectories" / f"sample_{i}")
     write_rows(out / "measures.csv", measures_rows(result))
-    summary = {**summarize(result.measures), "generator": str(cfg.generator), "files": {}}
+    summary = {**summarize(result.measures), "generator": str(cfg.generator),
+               "warnings": plan.warnings[str(cfg.generator)], "files": {}}
     if cfg.figures:
         for i, m in enumerate(result.measures):
             if m.valid:
@@ -158,21 +222,31 @@ def pws_samples(cfg: DictConfig) -> list[dict]:
              "severity": cfg.severity} for s in strides for c in cadences]
 
 
+def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
+    """The (input, key, value) triples of the evalPWS grid and its exo setting."""
+    axes = [(name, f"grid.{key}", float(v))
+            for name, key in (("stride", "stride_ratio"), ("cadence", "cadence_ratio"))
+            for v in grid_axis(cfg.grid[key], key)]
+    exo = [(k, k, cfg[k]) for k in ("kappa", "delay", "severity")]
+    return [*axes, *exo]
+
+
 class PWSFailed(RuntimeError):
     """No grid point gave a valid rollout, so there is no PWS."""
 
 
 def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str | Path,
-                       rollout_fn: Callable[..., RolloutResult] = rollout, progress: bool = True):
+                       rollout_fn: Callable[..., RolloutResult] = rollout, progress: bool = True,
+                       warnings: list[str] | None = None):
     """evalPWS of one generator into ``out_dir`` (pws_points.csv, pws.json, figure); returns the
-    :class:`~exoplore.analysis.PWSResult` or raises :class:`PWSFailed` (points still written)."""
+    :class:`~exoplore.analysis.PWSResult` or raises :class:`PWSFailed` (points still written).
+    ``warnings``: those of allowed extrapolation (:func:`check_pws`), kept in pws.json."""
     from exoplore.analysis.pws import eval_pws, write_pws_json
-    from exoplore.learn.export import load_generator
     from exoplore.rollout.cycles import summarize
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    generator = load_generator(generator_path)
+    generator = load_checked_generator(generator_path)
     result = rollout_fn(generator, simulation_config(cfg, generator), pws_samples(cfg),
                         options=RolloutOptions.from_config(cfg.rollout), progress=progress)
     rows = measures_rows(result)
@@ -192,7 +266,8 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
     pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
     meta = {"generator": str(generator_path), "speed_from": cfg.speed_from, "kappa": float(cfg.kappa),
             "delay": float(cfg.delay), "counts": counts, "rollout": OmegaConf.to_container(cfg.rollout),
-            "mee": OmegaConf.to_container(simulation_config(cfg, generator).get("mee"), resolve=True)}
+            "mee": OmegaConf.to_container(simulation_config(cfg, generator).get("mee"), resolve=True),
+            "warnings": list(warnings or [])}
     write_pws_json(out, pws, meta=meta)
     if cfg.figures:
         from exoplore.analysis.figures import plot_pws_curves
@@ -208,17 +283,55 @@ def _job_dirs(root: Path) -> list[Path]:
     return sorted(p.parent.parent for p in root.rglob(".hydra/config.yaml"))
 
 
+def _pending_generators(cfg: DictConfig) -> list[Path]:
+    """select mode: the generators of the jobs to evaluate (no pws.json yet, or all with recompute)."""
+    from exoplore.analysis.pws import PWS_FILE
+
+    root = Path(cfg.select)
+    check(root.is_dir(), "select", cfg.select, "a training multirun directory")
+    jobs = _job_dirs(root)
+    check(bool(jobs), "select", cfg.select, "a multirun directory with Hydra jobs (<job>/.hydra/config.yaml)")
+    pending = []
+    for job in jobs:
+        if (job / PWS_FILE).is_file() and not cfg.recompute:
+            continue
+        if not (job / GENERATOR_FILE).is_file():
+            log.warning("%s: no %s; it is listed as missing in the selection", job, GENERATOR_FILE)
+            continue
+        pending.append(job / GENERATOR_FILE)
+    return pending
+
+
+def check_pws(cfg: DictConfig) -> EvalPlan:
+    """Every input of pws.py before any rollout: config, grid, each generator and its ranges."""
+    validate_eval(cfg)
+    inputs = grid_inputs(cfg)
+    paths = [Path(cfg.generator)] if cfg.generator is not None else _pending_generators(cfg)
+    key = "generator" if cfg.generator is not None else "select"
+    warnings = {}
+    for path in paths:
+        generator = load_checked_generator(path, key)
+        try:
+            warnings[str(path)] = check_gait_inputs(cfg, generator, simulation_config(cfg, generator), inputs)
+        except ConfigError as err:
+            raise ConfigError(f"{err} (generator {path})" if key == "select" else str(err)) from None
+    return EvalPlan(samples=pws_samples(cfg), warnings=warnings)
+
+
 def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., RolloutResult] = rollout,
-            progress: bool = True) -> dict[str, Any]:
+            progress: bool = True, plan: EvalPlan | None = None) -> dict[str, Any]:
     """The ``pws.py`` app (module docstring)."""
     from exoplore.analysis.pws import PWS_FILE, select_mee_params, write_selection
+    from exoplore.cli import fail
 
+    plan = plan or check_pws(cfg)
     out = Path(out_dir)
     if cfg.generator is not None:
         try:
-            pws = eval_generator_pws(cfg, cfg.generator, out, rollout_fn, progress)
+            pws = eval_generator_pws(cfg, cfg.generator, out, rollout_fn, progress,
+                                     plan.warnings[str(cfg.generator)])
         except PWSFailed as err:
-            raise SystemExit(f"pws: {err}") from None
+            fail(str(err))
         if cfg.write_beside_generator:
             from exoplore.analysis.pws import write_pws_json
 
@@ -227,18 +340,11 @@ def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., Roll
         return {"pws": pws.pws, "cot_min": pws.cot_min, "out_dir": str(out)}
 
     root = Path(cfg.select)
-    if not root.is_dir():
-        raise SystemExit(f"config error: select={cfg.select!r} is not a directory")
     evaluated = []
-    for job in _job_dirs(root):
-        gen = job / GENERATOR_FILE
-        if (job / PWS_FILE).is_file() and not cfg.recompute:
-            continue
-        if not gen.is_file():
-            log.warning("%s: no %s; it is listed as missing in the selection", job, GENERATOR_FILE)
-            continue
+    for path, warnings in plan.warnings.items():
+        job = Path(path).parent
         try:
-            eval_generator_pws(cfg, gen, job, rollout_fn, progress)
+            eval_generator_pws(cfg, path, job, rollout_fn, progress, warnings)
             evaluated.append({"job_dir": str(job), "status": "ok"})
         except PWSFailed as err:
             (job / PWS_FILE).unlink(missing_ok=True)  # a stale result must not stand in for this one
@@ -247,7 +353,7 @@ def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., Roll
     try:
         selection = select_mee_params(root, v_real=cfg.v_real)
     except ValueError as err:
-        raise SystemExit(f"pws select: {err}") from None
+        fail(f"pws select: {err}")
     files = write_selection(selection, out)
     summary = {"alpha": selection.alpha, "beta": selection.beta, "pws": selection.pws,
                "error": selection.error,

@@ -91,6 +91,7 @@ class RolloutAppConfig(TrainConfig):
     kappa: float = 0.0  # exo gain (N m)
     delay: float = 0.0  # exo delay (s)
     severity: float | None = None  # pathology severity; null = the pathology group's sampler
+    allow_extrapolation: bool = False  # inputs outside the generator's training ranges: warn, not fail
     samples: Any = None  # list of {stride, cadence, kappa, delay, severity}; overrides the above
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
     figures: bool = True
@@ -124,6 +125,7 @@ class PWSAppConfig(TrainConfig):
     kappa: float = 0.0  # Alg. 2 runs without assistance
     delay: float = 0.0
     severity: float | None = None
+    allow_extrapolation: bool = False  # grid or exo outside the generator's training ranges: warn, not fail
     method: str = "argmin"  # argmin (paper) | quadratic | ralston
     bin_width: float | None = 0.05
     speed_from: str = "commanded"  # commanded (L, f of the grid, paper) | measured (from the cycles)
@@ -160,24 +162,22 @@ def train_view(cfg: DictConfig) -> DictConfig:
 
 
 def validate_eval(cfg: DictConfig) -> Any:
-    """Check every eval key and range, then validate the training groups and set the threads."""
-    from pathlib import Path
+    """Check every eval key and range, then validate the training groups and set the threads.
 
-    from omegaconf.errors import MissingMandatoryValue
+    Raises :class:`~exoplore.config.ConfigError` (or OmegaConf's error for a missing value); the
+    apps print it as one line (exoplore/cli.py). The generator's contents and the training
+    ranges are checked later, by the app's own checks (exoplore/eval_apps.py).
+    """
+    from pathlib import Path
 
     from exoplore.apps import prepare
     from exoplore.config import ConfigError
 
-    try:
-        obj = OmegaConf.to_object(cfg)
-    except ConfigError as err:
-        raise SystemExit(f"config error: {err}") from None
-    except MissingMandatoryValue as err:
-        raise SystemExit(f"config error: {err.full_key} is required, e.g. {err.full_key}=PATH") from None
+    obj = OmegaConf.to_object(cfg)
     generator = getattr(obj, "generator", None)
     if generator is not None and not Path(generator).is_file():
-        raise SystemExit(f"config error: generator={generator!r} is not a file (an exported generator, e.g. "
-                         "a training run's generator.pt)")
+        raise ConfigError(f"generator={generator!r} is not a file; allowed: an exported generator "
+                          "(a training run's generator.pt)")
     prepare(train_view(cfg))
     return obj
 

@@ -37,7 +37,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, OmegaConf
 
 from exoplore.hydra_launchers import JOB_STATUS_FILE
 from exoplore.tables import write_rows
@@ -396,6 +396,60 @@ def hei_conditions(
 
 
 # ---------------------------------------------------------------------------------------------- app
+def sweep_dirs(sweeps: Any) -> list[str | Path]:
+    """``sweeps`` as a list (one directory or several)."""
+    return [sweeps] if isinstance(sweeps, (str, Path)) else list(sweeps)
+
+
+def check_sweeps(sweep_list: Sequence[str | Path]) -> list[str]:
+    """The sweep directories that do not exist yet (a later stage: tolerated while another one
+    exists); an error when none exists or none holds a job (a report of 0 jobs is a mistake)."""
+    if not sweep_list:
+        raise ValueError("sweeps=[] is not allowed; give one or more sweep directories")
+    missing = [str(s) for s in sweep_list if not Path(s).is_dir()]
+    if len(missing) == len(sweep_list):
+        raise FileNotFoundError(f"no sweep directory exists: sweeps={', '.join(missing)}")
+    present = [Path(s) for s in sweep_list if str(s) not in missing]
+    empty = [str(s) for s in present if not job_dirs(s) and not expected_jobs(s)]
+    if len(empty) == len(present):
+        raise ValueError(f"sweeps={', '.join(empty)} holds no Hydra job (no <job>/.hydra/config.yaml and no "
+                         "multirun.yaml); give the directory of a sweep (e.g. outputs/multirun/DATE/TIME)")
+    for s in empty:
+        log.warning("sweep directory %s holds no Hydra job; reporting the others", s)
+    return missing
+
+
+@dataclass
+class ReportConfig:
+    """Root of ``conf/report.yaml`` (stored as ``report_schema``): typed, so a wrong type fails
+    at composition naming the key."""
+
+    sweeps: Any = MISSING  # a sweep dir or a list of them
+    label_by: list[str] | None = None
+    metrics: list[str] | None = None
+    figures: bool = True
+    v_real: float = 1.25
+
+    def __post_init__(self) -> None:
+        from exoplore.config import check
+
+        check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")
+
+
+def check_report(cfg: DictConfig) -> dict[str, Any]:
+    """Every input of report.py before any work; returns :func:`build_report`'s keyword arguments."""
+    obj = OmegaConf.to_object(cfg)
+    check_sweeps(sweep_dirs(obj.sweeps))
+    return {"sweeps": obj.sweeps, "label_by": obj.label_by, "metrics": obj.metrics, "figures": obj.figures,
+            "v_real": float(obj.v_real)}
+
+
+def register_report_schema() -> None:
+    from hydra.core.config_store import ConfigStore
+
+    ConfigStore.instance().store(name="report_schema", node=ReportConfig)
+
+
 def build_report(
     sweeps: str | Path | Sequence[str | Path],
     out_dir: str | Path,
@@ -405,14 +459,10 @@ def build_report(
     v_real: float = 1.25,
 ) -> dict[str, Any]:
     """Gather ``sweeps`` into tables and figures under ``out_dir``; returns what ``report.json`` holds."""
-    sweep_list = [sweeps] if isinstance(sweeps, (str, Path)) else list(sweeps)
-    if not sweep_list:
-        raise ValueError("sweeps=[] is not allowed; give one or more sweep directories")
+    sweep_list = sweep_dirs(sweeps)
+    missing_sweeps = check_sweeps(sweep_list)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    missing_sweeps = [str(s) for s in sweep_list if not Path(s).is_dir()]
-    if len(missing_sweeps) == len(sweep_list):
-        raise FileNotFoundError(f"no sweep directory exists: {', '.join(missing_sweeps)}")
     for s in missing_sweeps:  # e.g. a stage that has not run yet: listed, the rest is reported
         log.warning("sweep directory %s does not exist; reporting the others", s)
     records = [rec for s in sweep_list if str(s) not in missing_sweeps for rec in gather(s)]
@@ -486,3 +536,6 @@ def build_report(
         log.warning("%s job %s (%s): %s", p["status"], p["num"], " ".join(p["overrides"]), p["error"])
     log.info("%d jobs: %s -> %s", len(records), ", ".join(f"{v} {k}" for k, v in counts.items() if v), out)
     return doc
+
+
+register_report_schema()

@@ -21,7 +21,9 @@ from omegaconf import OmegaConf
 
 import exoplore.config  # noqa: F401  (train_schema)
 import exoplore.eval_config  # noqa: F401  (pws_schema, rollout_schema)
+import exoplore.optimize.app_config  # noqa: F401  (optimize_schema, study_schema)
 import exoplore.optimize.sampling_app  # noqa: F401  (sample_schema)
+import exoplore.report  # noqa: F401  (report_schema)
 
 torch.set_num_threads(1)
 
@@ -252,7 +254,7 @@ def test_every_printed_job_composes_and_validates(script, flags, tmp_path):
             cfg = compose_job(cmd[1], job)
             try:
                 validate_job(cmd[1], cfg)
-            except SystemExit as err:  # the apps' one-line config errors
+            except (SystemExit, ValueError) as err:  # the apps' config errors (ConfigError)
                 pytest.fail(f"{' '.join(cmd[:2])} {' '.join(job)}: {err}")
 
 

@@ -241,5 +241,5 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     assert model.input_names == NAMES and meta["dataset_spec"]["n_samples"] == 1500
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3"):
         bad = compose("optimize", overrides=["dataset.path=synthetic", "optimizer.name=newton"])
-    with pytest.raises(KeyError, match="unknown optimiser 'newton'"):
+    with pytest.raises(ValueError, match="optimizer: unknown optimiser 'newton'"):  # before any work
         run(OmegaConf.to_container(bad, resolve=True), tmp_path / "bad")

@@ -134,7 +134,7 @@ def test_study_app_reports_config_errors(tmp_path):
     run = subprocess.run([sys.executable, str(ROOT / "study.py"), f"datasets={{crouch: [{tmp_path}]}}",
                           f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
                          cwd=ROOT)
-    assert run.returncode != 0 and "study: no manifest.json" in run.stderr
+    assert run.returncode != 0 and "error: no manifest.json" in run.stderr
 
 
 def test_study_app_end_to_end(datasets, tmp_path):

@@ -225,7 +225,7 @@ def test_curriculum_sets_reward_weights_and_spread_on_the_env():
 def test_episode_tracker_matches_a_loop_across_batches():
     rng = np.random.default_rng(1)
     tracker = EpisodeTracker(3)
-    steps, ret = np.zeros(3, int), np.zeros(3)
+    steps, ret, last = np.zeros(3, int), np.zeros(3), np.zeros(3, int)
     for _ in range(3):
         done = rng.random((3, 7)) < 0.25
         reward = rng.normal(size=(3, 7))
@@ -237,8 +237,11 @@ def test_episode_tracker_matches_a_loop_across_batches():
                 if done[i, t]:
                     exp_len.append(steps[i])
                     exp_ret.append(ret[i])
+                    last[i] = steps[i]
                     steps[i], ret[i] = 0, 0.0
         lengths, returns = tracker.update(torch.tensor(done), torch.tensor(reward))
         assert lengths.tolist() == exp_len
         np.testing.assert_allclose(returns.numpy(), exp_ret)
+        assert tracker.last_length.tolist() == last.tolist()
+        assert tracker.typical_length() == pytest.approx(np.maximum(last, steps).mean())
     assert tracker.steps.tolist() == steps.tolist()

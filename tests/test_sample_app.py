@@ -164,17 +164,17 @@ def test_a_status_file_without_its_shard_is_ignored(generator_path, tmp_path):
     (["bounds.kappa=[-1,5]"], "bounds.kappa=[-1.0, 5.0] is not allowed"),
 ])
 def test_bad_settings_fail_before_any_rollout(generator_path, overrides, message):
-    with pytest.raises(SystemExit, match=r"config error") as err:
+    with pytest.raises(ValueError, match=r"is not allowed") as err:  # ConfigError, one line in the app
         compose_sample([f"generator={generator_path}", *overrides])
     assert message in str(err.value)
 
 
 def test_design_errors_and_severity_axis(generator_path, tmp_path):
     cfg = compose_sample([f"generator={generator_path}", "n_samples=12", "method=grid", *TINY])
-    with pytest.raises(SystemExit, match="need k\\^4"):
+    with pytest.raises(ValueError, match="need k\\^4"):
         app.run_sampling(cfg, tmp_path / "grid", rollout_fn=fake_rollout)
     cfg = compose_sample([f"generator={generator_path}", "+bounds.severity=[0,0.3]", *TINY])
-    with pytest.raises(SystemExit, match="pathology is 'healthy'"):
+    with pytest.raises(ValueError, match="pathology is 'healthy'"):
         app.run_sampling(cfg, tmp_path / "sev", rollout_fn=fake_rollout)
     paper = {k: list(v) for k, v in DEFAULT_BOUNDS.items()}
     # a pathology generator samples severity over its training range, or inside the preset's range
@@ -187,11 +187,11 @@ def test_design_errors_and_severity_axis(generator_path, tmp_path):
 def test_resume_refuses_another_design_or_generator(generator_path, tmp_path):
     base = [f"generator={generator_path}", "n_samples=8", *TINY, f"dataset_dir={tmp_path / 'ds'}"]
     app.run_sampling(compose_sample(base), tmp_path / "a", rollout_fn=fake_rollout)
-    with pytest.raises(SystemExit, match=r"differ in \{'seed': \(42, 1\)\}"):
+    with pytest.raises(ValueError, match=r"differ in \{'seed': \(42, 1\)\}"):
         app.run_sampling(compose_sample([*base, "seed=1"]), tmp_path / "b", rollout_fn=fake_rollout)
     other = tmp_path / "other.pt"
     other.write_bytes(generator_path.read_bytes() + b"\0")  # a different file (sha256)
     cfg = compose_sample([*base[1:], f"generator={other}"])
-    with pytest.raises(SystemExit, match="another generator_sha256"):
+    with pytest.raises(ValueError, match="another generator_sha256"):
         app.run_sampling(cfg, tmp_path / "c", rollout_fn=fake_rollout)
     assert DatasetSpec(8).to_json() == json.loads((tmp_path / "ds" / "manifest.json").read_text())

@@ -9,7 +9,11 @@
 #   weight nor propels it); with orientation support only it still sinks in ~1.2 s; a 3 kN/m
 #   vertical spring lets it hang just above the fall height with both feet dragging; at
 #   10 kN/m it stays at 0.9 m, steps and completes gait cycles, so the step, velocity and head
-#   terms carry information from the first iteration;
+#   terms carry information from the first iteration. The forward velocity servo stays: without
+#   it the supported body stands still, and exp(-10 x^2) of a 1 m/s speed error is flat (5e-5),
+#   so there is nothing to learn from; with it the early muscle-driven body is pushed along
+#   with its feet dragging (no gait cycle, so r_head = r_sway = 1) until the MCN and PoseNet
+#   learn to step;
 # - smaller, more frequent PPO batches with more epochs and a higher learning rate;
 # - less exploration noise (log-std 0.2 on the legs, the successor code's start value);
 # - 20 s episodes (the acceptance horizon) and an earlier widening of the gait parameters;

@@ -15,6 +15,7 @@ H.264) or ``.gif`` (pillow).
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -38,6 +39,8 @@ def use_offscreen_gl(backend: str = "egl") -> str:
         raise ValueError(f"backend={backend!r} is not allowed; allowed: {', '.join(OFFSCREEN_BACKENDS)}")
     if "mujoco" not in sys.modules:
         os.environ.setdefault("MUJOCO_GL", backend)
+    # PyOpenGL says at INFO that an optional speed-up is missing: noise in every app's log
+    logging.getLogger("OpenGL.acceleratesupport").setLevel(logging.WARNING)
     return os.environ.get("MUJOCO_GL", "")
 
 

@@ -106,17 +106,28 @@ def load_latest(path_dir: str | os.PathLike, map_location: Any = None,
 
     Invalid files (truncated, corrupted, name/step mismatch) are skipped with a warning naming them.
     """
+    found, invalid = scan_checkpoints(path_dir, map_location=map_location, weights_only=weights_only)
+    for path, why in invalid:
+        log.warning("skipping invalid checkpoint %s: %s", path, why)
+    return found
+
+
+def scan_checkpoints(path_dir: str | os.PathLike, map_location: Any = None, weights_only: bool = True
+                     ) -> tuple[tuple[dict[str, Any], int] | None, list[tuple[Path, str]]]:
+    """The newest valid ``(state, step)`` (or None) and the ``(path, why)`` of the newer invalid
+    files skipped on the way: a caller can name the bad files when none is valid."""
+    invalid: list[tuple[Path, str]] = []
     for step, path in reversed(list_checkpoints(path_dir)):
         try:
             state, stored_step = read_checkpoint(path, map_location=map_location, weights_only=weights_only)
         except (CheckpointError, OSError) as err:
-            log.warning("skipping invalid checkpoint %s: %s", path, err)
+            invalid.append((path, str(err).removeprefix(f"{path}: ")))
             continue
         if stored_step != step:
-            log.warning("skipping checkpoint %s: it holds step %d", path, stored_step)
+            invalid.append((path, f"it holds step {stored_step}"))
             continue
-        return state, step
-    return None
+        return (state, step), invalid
+    return None, invalid
 
 
 def capture_rng_state() -> dict[str, Any]:

@@ -15,6 +15,7 @@ action (the Gaussian's mean) that rollouts use (REFERENCE sec. 8).
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -123,11 +124,33 @@ class _PolicyMean(nn.Module):
 def load_generator(path: str | os.PathLike, map_location: Any = "cpu") -> Generator:
     """Rebuild the generator written by :func:`export_generator` (no trainer or config needed)."""
     path = Path(path)
-    payload = torch.load(path, map_location=map_location, weights_only=True)
+    payload = _read_payload(path, map_location)
+    try:
+        return _rebuild(payload)
+    except (KeyError, TypeError, ValueError, RuntimeError) as err:  # a damaged or hand-made export
+        raise ValueError(f"{path} is a damaged generator export ({type(err).__name__}: "
+                         f"{str(err).splitlines()[0] if str(err) else ''})") from err
+
+
+def _read_payload(path: Path, map_location: Any) -> dict[str, Any]:
+    """The export's dict; ValueError (one line) for a file that is not one: garbage, a checkpoint."""
+    try:
+        with warnings.catch_warnings():  # foreign bytes make torch warn before it fails; the error says it
+            warnings.simplefilter("ignore", UserWarning)
+            payload = torch.load(path, map_location=map_location, weights_only=True)
+    except (OSError, MemoryError):
+        raise
+    except Exception as err:  # the unpickler fails in many ways on foreign bytes (KeyError: 101, ...)
+        raise ValueError(f"{path} is not an exoplore generator export (torch.load cannot read it: "
+                         f"{type(err).__name__})") from err
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
         raise ValueError(f"{path} is not an exoplore generator export (format {found!r}; "
                          f"expected {FORMAT!r})")
+    return payload
+
+
+def _rebuild(payload: dict[str, Any]) -> Generator:
     pn, norm_state = payload["posenet"], payload["normalizer"]
     normalizer = ObservationNormalizer(pn["obs_dim"], epsilon=norm_state["epsilon"], clip=norm_state["clip"])
     normalizer.stats.mean.copy_(norm_state["mean"])

@@ -14,6 +14,9 @@ the env's pathology-severity sampler (bin statistics and generator) and the RNG 
 whose directory already has checkpoints (or ``resume=PATH``) continues from the newest valid
 one. The rest of the env is not checkpointed: a resumed run starts fresh
 episodes (and re-seeds the env with ``seed + iteration``), the rest continues exactly.
+:mod:`exoplore.learn.resume` decides where a run continues from and refuses a checkpoint of
+another config or a run dir of invalid checkpoints; a resumed run first cuts its scalar logs
+back to the resumed iteration, so they hold one row per finished iteration.
 """
 
 from __future__ import annotations
@@ -34,24 +37,22 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, ExplorationType
 from tqdm.auto import tqdm
 
-from exoplore.learn.checkpoint import (
-    capture_rng_state,
-    load_latest,
-    read_checkpoint,
-    restore_rng_state,
-    save_checkpoint,
-)
+from exoplore.config import ConfigError
+from exoplore.learn.checkpoint import capture_rng_state, restore_rng_state, save_checkpoint
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
 from exoplore.learn.export import export_generator
 from exoplore.learn.mcn_trainer import TUPLE_KEYS, MCNTrainer
 from exoplore.learn.posenet import make_posenet
 from exoplore.learn.ppo import make_ppo
+from exoplore.learn.resume import CHECKPOINT_DIR, GENERATOR_FILE, ResumePoint, find_resume
+from exoplore.tracking import truncate_scalar_logs
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_DIR = "checkpoints"
-GENERATOR_FILE = "generator.pt"
+__all__ = ["CHECKPOINT_DIR", "GENERATOR_FILE", "EpisodeTracker", "Trainer", "run"]
+
 KEEP_CHECKPOINTS = 3
+FIND = object()  # Trainer(resume=FIND): look for the checkpoint itself (exoplore.learn.resume.find_resume)
 
 
 class EpisodeTracker:
@@ -65,6 +66,7 @@ class EpisodeTracker:
     def __init__(self, num_envs: int) -> None:
         self.steps = torch.zeros(num_envs, dtype=torch.long)
         self.returns = torch.zeros(num_envs, dtype=torch.float64)
+        self.last_length = torch.zeros(num_envs, dtype=torch.long)  # of each sim's last finished episode
 
     def update(self, done: torch.Tensor, reward: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(lengths [E], returns [E])`` of the E episodes that ended in this batch."""
@@ -79,15 +81,25 @@ class EpisodeTracker:
         returns = cum - cum_at_prev + torch.where(prev_end >= 0, 0.0, self.returns.unsqueeze(1))
         ended = done.nonzero(as_tuple=True)
         tail_start = last_end[:, -1]
+        last = lengths.gather(1, tail_start.clamp_min(0).unsqueeze(1)).squeeze(1)
+        self.last_length = torch.where(tail_start >= 0, last, self.last_length)
         self.steps = torch.where(tail_start >= 0, t_len - 1 - tail_start, self.steps + t_len)
         cum_at_tail = cum.gather(1, tail_start.clamp_min(0).unsqueeze(1)).squeeze(1)
         tail_cum = torch.where(tail_start >= 0, cum_at_tail, -self.returns)
         self.returns = cum[:, -1] - tail_cum
         return lengths[ended], returns[ended]
 
+    def typical_length(self) -> float:
+        """Mean over sims of max(last finished episode, running episode so far), in steps.
+
+        Unlike the mean of the episodes that ended in one batch, it does not drop to the batch
+        length when every sim was truncated at once and restarted (sims start in lockstep)."""
+        return float(torch.maximum(self.last_length, self.steps).double().mean())
+
     def reset(self) -> None:
         self.steps.zero_()
         self.returns.zero_()
+        self.last_length.zero_()
 
 
 def _leaf_means(td: TensorDictBase, prefix: str) -> dict[str, float]:
@@ -103,6 +115,16 @@ def _step_key(batch: TensorDictBase, *key: str) -> TensorDictBase | torch.Tensor
     return None
 
 
+def unstable_resets(batch: TensorDictBase, done: torch.Tensor) -> dict[str, float]:
+    """``train/unstable_resets``: sims the env reset because the physics went unstable in this
+    batch (an episode that ended with ``("info", "unstable")`` set), so a numerically bad policy
+    shows in the logs and not only in MuJoCo's stderr warning. Empty if the env has no such flag."""
+    unstable = _step_key(batch, "info", "unstable")
+    if unstable is None:
+        return {}
+    return {"train/unstable_resets": float((unstable.reshape(done.shape).bool() & done).sum())}
+
+
 def _severity_sampler(env: EnvBase) -> Any:
     """The env's pathology-severity sampler (``env.sim.params.severity_sampler``), else None."""
     return getattr(getattr(getattr(env, "sim", None), "params", None), "severity_sampler", None)
@@ -116,10 +138,12 @@ class Trainer:
     ``upper_body_action_mask``, ``mcn`` and ``muscle_groups``, ``reward_composer``,
     ``set_gait_param_spread``, ``sim.params.severity_sampler`` (fed the finished episodes'
     ``("info", "severity")`` and lengths). ``tracker`` is an :class:`exoplore.tracking.Tracker` or None.
+    ``resume``: the :class:`ResumePoint` to continue from (None: iteration 0); by default the
+    trainer finds it (:func:`exoplore.learn.resume.find_resume`).
     """
 
     def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: str | Path, tracker: Any = None,
-                 progress: bool = True) -> None:
+                 progress: bool = True, resume: ResumePoint | None | object = FIND) -> None:
         self.cfg = cfg
         self.env = env
         self.base_env = getattr(env, "base_env", env)
@@ -132,8 +156,8 @@ class Trainer:
         self.num_envs = int(env.batch_size[0])
         fpb = int(cfg.ppo.frames_per_batch)
         if fpb % self.num_envs:
-            raise ValueError(f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
-                             f"env.num_envs={self.num_envs}")
+            raise ConfigError(f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
+                              f"env.num_envs={self.num_envs}")
         self.control_hz = float(cfg.env.control_hz)
 
         self._seed_everything(int(cfg.seed))
@@ -154,21 +178,25 @@ class Trainer:
         self._last_saved: int | None = None
         self._dirty = False  # True while an update is half-applied (never checkpoint then)
 
-        resume = self._find_resume()
+        if resume is FIND:
+            resume = find_resume(cfg, self.run_dir)
         if resume is not None:
             # Fresh episodes for the resumed run: reseed the env so they are not a replay of the first ones.
-            env.set_seed(int(cfg.seed) + resume[1])
-            self.curriculum.apply(resume[1])  # the collector's first reset already uses the right spread
+            env.set_seed(int(cfg.seed) + resume.iteration)
+            self.curriculum.apply(resume.iteration)  # the collector's first reset uses the right spread
         else:
             self.curriculum.apply(0)
+        # before anything is logged: rows a killed run wrote past its last checkpoint are redone now
+        truncate_scalar_logs(self.run_dir, 0 if resume is None else resume.iteration)
         self.collector = Collector(env, self.posenet.actor, frames_per_batch=fpb, total_frames=-1,
                                    exploration_type=ExplorationType.RANDOM,
                                    auto_register_policy_transforms=False)
         self._batches = iter(self.collector)
         if resume is not None:  # after the collector, so its start-up reset does not shift any RNG
-            self.load_state_dict(resume[0])
+            self.load_state_dict(resume.state)
             self._last_saved = self.iteration
-            log.info("resumed at iteration %d (%d frames) from %s", self.iteration, self.frames, resume[2])
+            log.info("resumed at iteration %d (%d frames) from %s", self.iteration, self.frames,
+                     resume.source)
 
     # ------------------------------------------------------------------------------ setup
     def _seed_everything(self, seed: int) -> None:
@@ -176,25 +204,6 @@ class Trainer:
         np.random.seed(seed)  # noqa: NPY002 - the global RNG is what checkpoints capture
         torch.manual_seed(seed)
         self.env.set_seed(seed)
-
-    def _find_resume(self) -> tuple[dict[str, Any], int, Path] | None:
-        """Newest valid checkpoint of this run dir, else of ``cfg.resume`` (a file or a directory)."""
-        found = load_latest(self.ckpt_dir)
-        if found is not None:
-            return found[0], found[1], self.ckpt_dir
-        resume = self.cfg.get("resume")
-        if not resume:
-            return None
-        path = Path(resume)
-        if path.is_file():
-            state, step = read_checkpoint(path)
-            return state, step, path
-        for folder in (path, path / CHECKPOINT_DIR):
-            found = load_latest(folder)
-            if found is not None:
-                return found[0], found[1], folder
-        raise FileNotFoundError(f"resume={resume!r}: no valid checkpoint there (a ckpt_<step>.pt file, "
-                                f"a folder of them, or a run dir with {CHECKPOINT_DIR}/)")
 
     # --------------------------------------------------------------------------- one iteration
     def step(self) -> dict[str, float]:
@@ -246,10 +255,10 @@ class Trainer:
         v, v_des = _step_key(batch, "info", "forward_velocity"), _step_key(batch, "info", "target_velocity")
         if v is not None and v_des is not None:
             out["train/velocity_error"] = float((v - v_des).abs().mean())
-        # finished and running episodes (the running ones at their length so far, a lower
-        # bound): long episodes that did not end in this batch still count
-        every = torch.cat([lengths.double(), self.episodes.steps.double()])
-        out["train/episode_length_all_s"] = float(every.mean()) / self.control_hz
+        # per sim, its last finished or its running episode, whichever is longer: long
+        # episodes that did not end in this batch still count
+        out["train/episode_length_all_s"] = self.episodes.typical_length() / self.control_hz
+        out.update(unstable_resets(batch, done))
         out.update(self._feed_severity_sampler(batch, done, lengths))
         out.update(self._update_root_assist(out["train/episode_length_all_s"]))
         return out
@@ -332,6 +341,8 @@ class Trainer:
             if state["mcn_trainer"] is None:
                 raise ValueError("the checkpoint has no MCN but this env has one")
             self.mcn_trainer.load_state_dict(state["mcn_trainer"])
+            for group in self.mcn_trainer.optimizer.param_groups:  # mcn.lr may change on resume
+                group["lr"] = float(self.cfg.mcn.lr)
         self.iteration = int(state["iteration"])
         self.frames = int(state["frames"])
         self.curriculum.apply(self.iteration)
@@ -359,23 +370,27 @@ class Trainer:
 
 
 def run(cfg: DictConfig, run_dir: str | Path, env_factory: Callable[[DictConfig], EnvBase] | None = None,
-        progress: bool = True) -> Path:
+        progress: bool = True, resume: ResumePoint | None | object = FIND) -> Path:
     """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path.
 
     ``env_factory(cfg) -> env`` builds the batched env (default: ``exoplore.envs.make_env``).
-    Metrics go to an :class:`exoplore.tracking.Tracker` built from ``cfg.logger``.
+    Metrics go to an :class:`exoplore.tracking.Tracker` built from ``cfg.logger``. The resume
+    checks (:func:`exoplore.learn.resume.find_resume`) run first, before the env is built,
+    unless the caller ran them and passes their ``resume``.
     """
     from exoplore.tracking import Tracker, sweep_group
 
     if env_factory is None:
         from exoplore.envs import make_env as env_factory
     run_dir = Path(run_dir)
+    if resume is FIND:
+        resume = find_resume(cfg, run_dir)
     torch.manual_seed(int(cfg.seed))  # the env may initialise its MCN when it is built
     env = env_factory(cfg)
     try:
         with Tracker(cfg.logger, run_dir, config=cfg, run_name=str(cfg.get("experiment_name", "run")),
-                     group=sweep_group()) as tracker:
-            trainer = Trainer(cfg, env, run_dir, tracker, progress=progress)
+                     group=sweep_group(), resume_step=0 if resume is None else resume.iteration) as tracker:
+            trainer = Trainer(cfg, env, run_dir, tracker, progress=progress, resume=resume)
             try:
                 trainer.train()
                 path = trainer.export()

@@ -2,7 +2,9 @@
 
 Layout of a dataset directory (written by ``sample.py``, read by ``optimize.py``)::
 
-    manifest.json                   {"format": "exoplore-cot-v1", "n_samples", "method", "seed", "bounds"}
+    manifest.json                   {"format": "exoplore-cot-v1", "n_samples", "method", "seed", "bounds"
+                                    [, "warnings"]}: warnings of an allowed extrapolation beyond
+                                    the generator's training ranges (sample.py, exoplore/ranges.py)
     shard-000000000-000000999.npz   arrays of equal length: index (int64), one per input of
                                     "bounds" (stride_ratio, cadence_ratio, kappa [Nm], delay [s]
                                     [, severity]), speed (m/s), cot (J/(kg m)); float64
@@ -47,6 +49,7 @@ class DatasetSpec:
     )
     method: str = "lhs"
     seed: int = 42
+    warnings: list[str] = field(default_factory=list)  # e.g. sampled beyond the training ranges
 
     def __post_init__(self) -> None:
         self.bounds = Box.from_mapping(self.bounds).to_dict()  # validates, normalises to floats
@@ -63,7 +66,8 @@ class DatasetSpec:
             raise ValueError(f"method {self.method!r} gave {len(x)} samples, manifest says {self.n_samples}")
         return x
 
-    def to_json(self) -> dict:
+    def design_json(self) -> dict:
+        """What defines the samples (a resume must match it); the warnings are only notes."""
         return {
             "format": FORMAT,
             "n_samples": self.n_samples,
@@ -72,12 +76,19 @@ class DatasetSpec:
             "bounds": self.bounds,
         }
 
+    def to_json(self) -> dict:
+        return {**self.design_json(), **({"warnings": list(self.warnings)} if self.warnings else {})}
+
     @classmethod
     def from_json(cls, data: Mapping) -> DatasetSpec:
         if data.get("format") != FORMAT:
             raise ValueError(f"manifest format {data.get('format')!r} is not supported; expected {FORMAT!r}")
         return cls(
-            n_samples=data["n_samples"], bounds=dict(data["bounds"]), method=data["method"], seed=data["seed"]
+            n_samples=data["n_samples"],
+            bounds=dict(data["bounds"]),
+            method=data["method"],
+            seed=data["seed"],
+            warnings=list(data.get("warnings", [])),
         )
 
 
@@ -88,18 +99,29 @@ def read_manifest(shard_dir: str | Path) -> DatasetSpec:
     return DatasetSpec.from_json(json.loads(path.read_text()))
 
 
+def check_same_dataset(shard_dir: str | Path, spec: DatasetSpec) -> DatasetSpec | None:
+    """The existing manifest of ``shard_dir`` (None if there is none) if it matches ``spec``; a
+    ValueError naming the differences otherwise. Reads only, so apps call it before any work."""
+    shard_dir = Path(shard_dir)
+    if not (shard_dir / MANIFEST).exists():
+        return None
+    old = read_manifest(shard_dir)
+    if old.design_json() != spec.design_json():
+        new_json, old_json = spec.design_json(), old.design_json()
+        diff = {k: (old_json[k], v) for k, v in new_json.items() if old_json[k] != v}
+        raise ValueError(
+            f"{shard_dir} holds a different dataset; (existing, requested) differ in {diff}. "
+            "Use a new directory or the same settings to resume."
+        )
+    return old
+
+
 def init_dataset(shard_dir: str | Path, spec: DatasetSpec) -> DatasetSpec:
     """Create the directory and manifest, or check that an existing manifest matches ``spec``."""
     shard_dir = Path(shard_dir)
     shard_dir.mkdir(parents=True, exist_ok=True)
-    if (shard_dir / MANIFEST).exists():
-        old = read_manifest(shard_dir)
-        if old.to_json() != spec.to_json():
-            diff = {k: (old.to_json()[k], v) for k, v in spec.to_json().items() if old.to_json()[k] != v}
-            raise ValueError(
-                f"{shard_dir} holds a different dataset; (existing, requested) differ in {diff}. "
-                "Use a new directory or the same settings to resume."
-            )
+    old = check_same_dataset(shard_dir, spec)
+    if old is not None:
         return old
     text = json.dumps(spec.to_json(), indent=2).encode()
     atomic_write(shard_dir / MANIFEST, lambda f: f.write(text))
@@ -285,3 +307,28 @@ def load_dataset(shard_dir: str | Path) -> CoTDataset:
             spec.n_samples,
         )
     return CoTDataset(spec.input_names, cols, spec, n_missing, n_bad, n_dup)
+
+
+def failure_counts(dataset_dir: str | Path) -> dict[str, int]:
+    """Failed samples by reason (fall, unstable, ...) from sample.py's status files; {} without them."""
+    from exoplore.optimize.sampling_app import read_status  # the status files are sample.py's
+
+    status = read_status(dataset_dir)
+    if status is None:
+        return {}
+    names, counts = np.unique(status["reason"], return_counts=True)
+    return {str(n): int(c) for n, c in zip(names, counts, strict=True) if str(n) != "ok"}
+
+
+def require_valid(
+    data: CoTDataset, dataset_dir: str | Path, need: int, key: str = "dataset.path"
+) -> CoTDataset:
+    """``data`` when it has ``need`` valid samples; else a ValueError that says why the others
+    failed (a fit on nothing would end in a ZeroDivisionError, an hour later on a bigger one)."""
+    if len(data) >= need:
+        return data
+    reasons = failure_counts(dataset_dir)
+    why = ", ".join(f"{r}: {c}" for r, c in reasons.items()) if reasons else "NaN/inf CoT"
+    missing = f", {data.n_missing} not simulated yet" if data.n_missing else ""
+    raise ValueError(f"{key}={str(dataset_dir)!r}: {len(data)} valid samples (need >= {need}): "
+                     f"{data.n_nan_dropped} failed ({why}){missing}")

@@ -44,10 +44,11 @@ import torch
 from matplotlib.figure import Figure
 from scipy.stats import linregress
 
-from exoplore.optimize.dataset import CoTDataset, load_dataset, read_manifest
+from exoplore.optimize.dataset import CoTDataset, load_dataset, read_manifest, require_valid
 from exoplore.optimize.losses import SURROGATE_LOSSES
 from exoplore.optimize.objective import GAIT_MODES, SpeedSweepObjective
 from exoplore.optimize.optimizers import OPTIMIZERS
+from exoplore.optimize.pipeline import build_named, settings_of
 from exoplore.optimize.speed import stride_interval
 from exoplore.optimize.surrogate import FitConfig, fit_config_from, fit_surrogate
 from exoplore.registry import build
@@ -57,6 +58,7 @@ log = logging.getLogger(__name__)
 
 SEVERITY = "severity"
 KMH = 1.0 / 3.6  # m/s per km/h
+MIN_SAMPLES = 10  # valid samples per dataset: fewer cannot fit a surrogate
 AXES = ("deviation", "raw")
 GAIN_CSV, FITS_CSV = "pathology_optimal_gain.csv", "pathology_fits.csv"
 GAIN_PNG, CV_PNG, SUMMARY = "pathology_gain_vs_severity.png", "pathology_cv.png", "study_summary.json"
@@ -96,7 +98,8 @@ def neutral_severity(preset: str, overrides: Mapping[str, float] | None = None) 
 
 
 def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
-    """Fail fast: datasets exist and have a severity input; speeds, optimiser, fit settings."""
+    """Fail fast: datasets exist, have a severity input and enough valid samples; speeds,
+    optimiser, fit settings."""
     if not isinstance(datasets, Mapping) or not datasets:
         raise ValueError(f"datasets={datasets!r} is not allowed; need {{preset: [dataset_dir, ...]}}")
     speeds = np.asarray(cfg["speeds_kmh"], dtype=float).reshape(-1) * KMH
@@ -108,9 +111,9 @@ def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> t
         raise ValueError(f"severity_axis={cfg['severity_axis']!r} is not allowed; allowed: {', '.join(AXES)}")
     if cfg["gait"] not in GAIT_MODES:
         raise ValueError(f"gait={cfg['gait']!r} is not allowed; allowed: {', '.join(GAIT_MODES)}")
-    build(OPTIMIZERS, cfg["optimizer"])
+    build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
     fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
-    build(SURROGATE_LOSSES, fit_cfg.loss)
+    build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
     for preset, paths in datasets.items():
         neutral_severity(preset, cfg.get("neutral"))
         if isinstance(paths, (str, Path)) or not paths:
@@ -123,6 +126,7 @@ def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> t
             for v in speeds:
                 stride_interval(float(v), tuple(spec.bounds["stride_ratio"]),
                                 tuple(spec.bounds["cadence_ratio"]))
+            require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
     return speeds, fit_cfg
 
 
@@ -162,10 +166,7 @@ def optimal_gain_curve(model: torch.nn.Module, data: CoTDataset, severities: np.
 def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_cfg: FitConfig,
               cfg: Mapping) -> tuple[SeedFit, list[dict[str, Any]]]:
     """Fit, optimise over the severity grid and fit the line for one dataset."""
-    data = load_dataset(path)
-    if len(data) < 10:
-        raise ValueError(f"dataset {path} ({preset}) has {len(data)} valid samples; "
-                         "too few to fit a surrogate")
+    data = require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
     fit = fit_surrogate(data.inputs(), data.cot, data.input_names, hidden=cfg["surrogate"]["hidden"],
                         activations=cfg["surrogate"]["activations"], config=fit_cfg)
     lo, hi = data.spec.bounds[SEVERITY]
@@ -223,14 +224,23 @@ def plot_cv(fits: Sequence[SeedFit], png: Path) -> Path:
     return png
 
 
-def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping,
-                    out_dir: str | Path) -> list[dict[str, Any]]:
+def check_app(cfg: Any) -> dict[str, Any]:
+    """study.py's checks: the typed config, then :func:`check_study`; returns the keyword
+    arguments of :func:`pathology_study` (``datasets``, ``cfg``, ``checked``)."""
+    settings = settings_of(cfg)
+    datasets = settings.pop("datasets")
+    return {"datasets": datasets, "cfg": settings, "checked": check_study(datasets, settings)}
+
+
+def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping, out_dir: str | Path,
+                    checked: tuple[np.ndarray, FitConfig] | None = None) -> list[dict[str, Any]]:
     """Run the study (module docstring) on ``{preset: [dataset dir per seed, ...]}``; returns the
-    table (``pathology_fits.csv`` rows) and writes every output into ``out_dir``."""
+    table (``pathology_fits.csv`` rows) and writes every output into ``out_dir``. ``checked``:
+    :func:`check_study`'s result (computed here when not given)."""
+    speeds, fit_cfg = checked or check_study(datasets, cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg.get("torch_threads", 1)))
-    speeds, fit_cfg = check_study(datasets, cfg)
     fits: list[SeedFit] = []
     curves: list[dict[str, Any]] = []
     for preset, paths in datasets.items():

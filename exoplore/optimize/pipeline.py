@@ -1,8 +1,9 @@
 """What ``optimize.py`` does, as plain functions (Algorithm 3, lines 6-7).
 
 load dataset -> fit surrogate -> optimise (kappa, dt) [and gait] across M speeds -> write the
-table, figures and the saved surrogate into the run directory. Every setting is checked before
-the (long) fit starts, so a typo fails in a second, not after an hour.
+table, figures and the saved surrogate into the run directory. Every setting and the dataset
+(:func:`check_inputs`: enough valid samples, speeds reachable, conditions) are checked before the
+(long) fit starts, so a typo fails in a second, not after an hour.
 """
 
 from __future__ import annotations
@@ -10,14 +11,19 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import DictConfig, OmegaConf
 
-from exoplore.optimize.dataset import CoTDataset, load_dataset
+import exoplore.optimize.app_config  # noqa: F401  (stores optimize_schema, study_schema)
+from exoplore.config import ConfigError
+from exoplore.optimize.dataset import CoTDataset, load_dataset, require_valid
 from exoplore.optimize.figures import model_landscape, plot_landscapes, plot_optimum_vs_speed, raw_landscape
+from exoplore.optimize.lhs import DEFAULT_BOUNDS
 from exoplore.optimize.losses import SURROGATE_LOSSES
 from exoplore.optimize.objective import GAIT_MODES, SpeedSweepObjective
 from exoplore.optimize.optimizers import OPTIMIZERS, SpeedSweepResult, total_variation
@@ -52,26 +58,119 @@ def check_settings(cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
     for key in ("lambda_1", "lambda_2"):
         if float(cfg[key]) < 0:
             raise ValueError(f"{key}={cfg[key]!r} is not allowed; need >= 0")
-    build(OPTIMIZERS, cfg["optimizer"])
+    build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
     fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
-    build(SURROGATE_LOSSES, fit_cfg.loss)
+    build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
     return speeds, fit_cfg
 
 
-def load_or_make_dataset(cfg: Mapping, out_dir: Path) -> CoTDataset:
+def build_named(key: str, registry: Any, spec: Any) -> Any:
+    """``build`` with an unknown name reported under its config key (``optimizer``, ``surrogate_loss``)."""
+    try:
+        return build(registry, spec)
+    except KeyError as err:
+        raise ConfigError(f"{key}: {err.args[0] if err.args else err}") from None
+
+
+CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
+
+
+@dataclass
+class Checked:
+    """What :func:`check_inputs` found: target speeds, fit settings and the dataset (None: synthetic)."""
+
+    speeds: np.ndarray
+    fit_cfg: FitConfig
+    data: CoTDataset | None
+    settings: dict = field(default_factory=dict)  # the plain config (check_app)
+
+
+def min_samples(val_fraction: float) -> int:
+    """The fewest valid samples the fit accepts (2 to train on after the validation split)."""
+    n = 2
+    while (n_val := int(round(val_fraction * n))) and n - n_val < 2:
+        n += 1
+    return n
+
+
+def read_dataset(path: str | Path, key: str = "dataset.path") -> CoTDataset:
+    """The dataset at ``path``; a missing or foreign directory is a ConfigError naming ``key``."""
+    try:
+        data = load_dataset(path)
+    except (FileNotFoundError, ValueError, KeyError) as err:
+        raise ConfigError(f"{key}={str(path)!r}: {str(err.args[0]) if err.args else err}") from None
+    for text in data.spec.warnings:
+        log.warning("dataset %s: %s", path, text)
+    return data
+
+
+def check_dataset(
+    data: CoTDataset, path: str | Path, speeds: np.ndarray, cfg: Mapping, fit_cfg: FitConfig
+) -> None:
+    """Enough valid samples, every target speed inside the gait box, a value for each condition."""
+    require_valid(data, path, min_samples(fit_cfg.val_fraction))
+    check_speeds(speeds, data.spec.bounds)
+    check_speeds(cfg["figure"]["speed"], data.spec.bounds, "figure.speed")
+    conditions = dict(cfg.get("conditions") or {})
+    needed = [n for n in data.input_names if n not in CONTROLS]
+    if sorted(conditions) != sorted(needed):
+        raise ConfigError(f"conditions={conditions!r} is not allowed; allowed: a value for each non-control "
+                          f"input of the dataset ({needed or 'none'}), e.g. conditions={{severity: 0.2}}")
+
+
+def check_speeds(speeds: Any, bounds: Mapping, key: str = "speeds") -> None:
+    """Every speed of ``key`` reachable inside the dataset's gait box (ConfigError naming it)."""
+    for v in np.atleast_1d(speeds):
+        try:
+            stride_interval(float(v), tuple(bounds["stride_ratio"]), tuple(bounds["cadence_ratio"]))
+        except ValueError as err:
+            raise ConfigError(f"{key}: {err}") from None
+
+
+def check_inputs(cfg: Mapping) -> Checked:
+    """Every setting, then the dataset, before any work (the synthetic one is made by the work)."""
+    speeds, fit_cfg = check_settings(cfg)
     path = cfg["dataset"]["path"]
     if path == "synthetic":
-        syn = dict(cfg["dataset"]["synthetic"])
-        landscape = SyntheticLandscape(noise=syn.pop("noise"), outlier_fraction=syn.pop("outlier_fraction"))
-        log.warning("dataset.path=synthetic: fitting a synthetic stand-in landscape, not rollouts")
-        path = make_synthetic_dataset(
-            out_dir / "synthetic_dataset",
-            syn.pop("n_samples"),
-            seed=syn.pop("seed"),
-            landscape=landscape,
-            **syn,
-        )
-    data = load_dataset(path)
+        check_speeds(speeds, DEFAULT_BOUNDS)
+        check_speeds(cfg["figure"]["speed"], DEFAULT_BOUNDS, "figure.speed")
+        return Checked(speeds, fit_cfg, None)
+    data = read_dataset(path)
+    check_dataset(data, path, speeds, cfg, fit_cfg)
+    return Checked(speeds, fit_cfg, data)
+
+
+def settings_of(cfg: DictConfig) -> dict:
+    """The plain settings of a composed optimize.yaml / study.yaml, after the typed schema's
+    range checks (exoplore/optimize/app_config.py); a missing ``???`` value fails here."""
+    OmegaConf.to_object(cfg)
+    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+
+
+def check_app(cfg: DictConfig) -> Checked:
+    """optimize.py's checks: the typed config, the settings and the dataset."""
+    settings = settings_of(cfg)
+    checked = check_inputs(settings)
+    checked.settings = settings
+    return checked
+
+
+def make_dataset(cfg: Mapping, out_dir: Path) -> CoTDataset:
+    """The synthetic stand-in landscape (``dataset.path=synthetic``), written into the run dir."""
+    syn = dict(cfg["dataset"]["synthetic"])
+    landscape = SyntheticLandscape(noise=syn.pop("noise"), outlier_fraction=syn.pop("outlier_fraction"))
+    log.warning("dataset.path=synthetic: fitting a synthetic stand-in landscape, not rollouts")
+    path = make_synthetic_dataset(
+        out_dir / "synthetic_dataset",
+        syn.pop("n_samples"),
+        seed=syn.pop("seed"),
+        landscape=landscape,
+        **syn,
+    )
+    return load_dataset(path)
+
+
+def log_dataset(data: CoTDataset, path: Any) -> None:
     log.info(
         "dataset %s: %d samples (%d NaN dropped, %d missing, %d duplicates)",
         path,
@@ -80,7 +179,6 @@ def load_or_make_dataset(cfg: Mapping, out_dir: Path) -> CoTDataset:
         data.n_missing,
         data.n_duplicates,
     )
-    return data
 
 
 def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
@@ -128,18 +226,22 @@ def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: 
     return res
 
 
-def run(cfg: Mapping, out_dir: str | Path) -> dict:
-    """The whole app; returns (and writes) a summary. ``cfg`` is a plain dict of optimize.yaml."""
+def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> dict:
+    """The whole app; returns (and writes) a summary. ``cfg`` is a plain dict of optimize.yaml;
+    ``checked`` is :func:`check_inputs`' result (computed here when not given)."""
+    checked = checked or check_inputs(cfg)
+    speeds, fit_cfg = checked.speeds, checked.fit_cfg
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg["torch_threads"]))
     torch.manual_seed(int(cfg["seed"]))
-    speeds, fit_cfg = check_settings(cfg)
-    data = load_or_make_dataset(cfg, out_dir)
-    for v in speeds:  # every target speed reachable inside the dataset's gait box
-        stride_interval(
-            float(v), tuple(data.spec.bounds["stride_ratio"]), tuple(data.spec.bounds["cadence_ratio"])
-        )
+    data = checked.data if checked.data is not None else make_dataset(cfg, out_dir)
+    if checked.data is None:
+        try:
+            check_dataset(data, out_dir / "synthetic_dataset", speeds, cfg, fit_cfg)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    log_dataset(data, cfg["dataset"]["path"])
 
     main = fit(data, cfg, fit_cfg)
     save_surrogate(

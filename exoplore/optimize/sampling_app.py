@@ -14,6 +14,10 @@
    shard per batch (:class:`CoTShardWriter`);
 4. ``summary.json`` (in the run dir, copied into the dataset dir as ``sample_summary.json``).
 
+Every input is checked before step 2 (:func:`check_sampling`): the box must lie inside the
+generator's training ranges (exoplore/ranges.py) unless ``allow_extrapolation=true``, whose
+warnings are written into the manifest (``warnings``) and the summary.
+
 Beside the shards the app writes, per batch and *before* the shard, ``status-<lo>-<hi>.npz``
 (``index``, ``reason`` = ok | fall | unstable | too_few_cycles | no_progress, ``measured_speed``,
 ``n_cycles``, ``cot_cv`` = CV of the per-cycle CoT) -- the dataset format keeps only inputs,
@@ -40,7 +44,13 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from exoplore.atomic import atomic_write
 from exoplore.config import ConfigError, TrainConfig, check
 from exoplore.eval_config import RolloutOptionsConfig
-from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec, concat_npz, done_indices
+from exoplore.optimize.dataset import (
+    CoTShardWriter,
+    DatasetSpec,
+    check_same_dataset,
+    concat_npz,
+    done_indices,
+)
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, SAMPLING_METHODS, Box
 
 log = logging.getLogger(__name__)
@@ -69,6 +79,7 @@ class SampleAppConfig(TrainConfig):
     bounds: dict[str, list[float]] = field(
         default_factory=lambda: {k: list(v) for k, v in DEFAULT_BOUNDS.items()})
     dataset_dir: str | None = None  # null: <run dir>/dataset; an existing dataset dir resumes it
+    allow_extrapolation: bool = False  # bounds beyond the generator's training ranges: warn (manifest)
     speed_column: str = "commanded"  # dataset 'speed': commanded (ratios, = the optimiser's) | measured
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
     progress: bool = True
@@ -183,20 +194,30 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+PINNED = ("generator_sha256", "rollout", "speed_column")
+
+
+def check_pin(dataset_dir: Path, meta: dict) -> None:
+    """Refuse to resume a dataset made by another generator or rollout options (reads only)."""
+    path = dataset_dir / SAMPLER_META
+    if not path.is_file():
+        return
+    old = json.loads(path.read_text())
+    diff = [k for k in PINNED if old.get(k) != meta.get(k)]
+    if diff:
+        existing, requested = [old.get(k) for k in diff], [meta.get(k) for k in diff]
+        raise ConfigError(f"dataset_dir={str(dataset_dir)!r} was sampled with another {', '.join(diff)} "
+                          f"(existing {existing}, requested {requested}); "
+                          "use a new dataset_dir or the original generator and settings to resume")
+
+
 def pin_sampler(dataset_dir: Path, meta: dict) -> None:
     """Write ``sampler.json``, or refuse to resume a dataset made by another generator/options."""
+    check_pin(dataset_dir, meta)
     path = dataset_dir / SAMPLER_META
-    if path.is_file():
-        old = json.loads(path.read_text())
-        diff = sorted(k for k in ("generator_sha256", "rollout", "speed_column") if old.get(k) != meta.get(k))
-        if diff:
-            raise SystemExit(f"config error: {dataset_dir} was sampled with another {', '.join(diff)} "
-                             f"(existing {[old.get(k) for k in diff]}, requested "
-                             f"{[meta.get(k) for k in diff]}); "
-                             "use a new dataset_dir or the original generator and settings to resume")
-        return
-    dataset_dir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(meta, indent=1))
+    if not path.is_file():
+        dataset_dir.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(meta, indent=1))
 
 
 def dataset_counts(dataset_dir: Path, n_samples: int) -> dict[str, Any]:
@@ -215,47 +236,76 @@ def dataset_counts(dataset_dir: Path, n_samples: int) -> dict[str, Any]:
 
 
 def _build_env(generator, sim: DictConfig, batch: int, horizon_s: float):
-    from exoplore.envs import make_env
+    from exoplore.rollout.runner import build_eval_env
 
-    sim = OmegaConf.create(OmegaConf.to_container(sim, resolve=True))
-    sim.env.horizon_s = float(horizon_s)
-    return make_env(sim, mcn=generator.mcn, num_envs=batch, seed=int(sim.seed))
+    return build_eval_env(generator, sim, batch, horizon_s, seed=int(sim.seed))
+
+
+@dataclass
+class SamplingPlan:
+    """What :func:`check_sampling` found: everything the rollouts need, checked."""
+
+    generator: Any
+    sim: DictConfig
+    spec: DatasetSpec
+    dataset_dir: Path | None  # None: not known yet (the pre-check)
+    pin: dict
+
+
+def box_inputs(bounds: Mapping[str, Any]) -> list[tuple[str, str, Any]]:
+    """The design box as (rollout input, key, [low, high]) triples for exoplore/ranges.py."""
+    return [(ROLLOUT_KEYS[name], f"bounds.{name}", list(pair)) for name, pair in bounds.items()]
+
+
+def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> SamplingPlan:
+    """Every input of sample.py before any rollout: config, generator, box against the generator's
+    training ranges, design, dataset dir (writable; a resume must match it). Without ``out_dir``
+    (the pre-check, before Hydra makes the run dir) a default dataset dir is not checked: it
+    will be a new folder of the run dir."""
+    from exoplore.cli import check_writable
+    from exoplore.eval_apps import check_gait_inputs, load_checked_generator, simulation_config
+
+    validate_sample(cfg)
+    generator = load_checked_generator(cfg.generator)
+    sim = simulation_config(cfg, generator)
+    bounds = design_bounds(cfg.bounds, sim.get("pathology"))
+    warnings = check_gait_inputs(cfg, generator, sim, box_inputs(bounds))
+    spec = DatasetSpec(int(cfg.n_samples), bounds, str(cfg.method), int(cfg.seed), warnings=warnings)
+    spec.design()  # e.g. a grid size that is not k^d fails here, not after the first batch
+    pin = {"generator": str(cfg.generator), "generator_sha256": file_sha256(cfg.generator),
+           "rollout": OmegaConf.to_container(cfg.rollout, resolve=True),
+           "speed_column": str(cfg.speed_column)}
+    given = cfg.get("dataset_dir")
+    dataset_dir = Path(given) if given else None if out_dir is None else Path(out_dir) / "dataset"
+    if dataset_dir is not None:
+        check_writable("dataset_dir", dataset_dir)
+        check_pin(dataset_dir, pin)
+        check_same_dataset(dataset_dir, spec)
+    return SamplingPlan(generator, sim, spec, dataset_dir, pin)
 
 
 def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None = None,
                  on_batch: Callable[[np.ndarray], None] | None = None,
-                 rollout_fn: Callable[..., Any] | None = None) -> dict[str, Any]:
+                 rollout_fn: Callable[..., Any] | None = None,
+                 plan: SamplingPlan | None = None) -> dict[str, Any]:
     """The ``sample.py`` app (module docstring); returns the summary written to summary.json.
 
     ``on_batch(index)`` is called after each shard is written (progress hooks, tests that
-    interrupt a run); ``rollout_fn`` replaces :func:`~exoplore.rollout.runner.rollout`.
+    interrupt a run); ``rollout_fn`` replaces :func:`~exoplore.rollout.runner.rollout`;
+    ``plan`` is :func:`check_sampling`'s result (computed here when not given).
     """
     from tqdm.auto import tqdm
 
-    from exoplore.eval_apps import simulation_config
-    from exoplore.learn.export import load_generator
     from exoplore.rollout.runner import RolloutOptions, rollout
 
     rollout_fn = rollout_fn or rollout
+    plan = plan or check_sampling(cfg, out_dir)
+    generator, sim, spec, dataset_dir = plan.generator, plan.sim, plan.spec, plan.dataset_dir
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    generator = load_generator(cfg.generator)
-    sim = simulation_config(cfg, generator)
-    try:
-        bounds = design_bounds(cfg.bounds, sim.get("pathology"))
-        spec = DatasetSpec(int(cfg.n_samples), bounds, str(cfg.method), int(cfg.seed))
-        spec.design()  # e.g. a grid size that is not k^d fails here, not after the first batch
-    except ValueError as err:  # ConfigError is a ValueError
-        raise SystemExit(f"config error: {err}") from None
     options = RolloutOptions.from_config(cfg.rollout)
-    dataset_dir = Path(cfg.dataset_dir) if cfg.get("dataset_dir") else out / "dataset"
-    pin_sampler(dataset_dir, {"generator": str(cfg.generator), "generator_sha256": file_sha256(cfg.generator),
-                              "rollout": OmegaConf.to_container(cfg.rollout, resolve=True),
-                              "speed_column": str(cfg.speed_column)})
-    try:
-        writer = CoTShardWriter(dataset_dir, spec)
-    except ValueError as err:  # an existing dataset with another design
-        raise SystemExit(f"config error: {err}") from None
+    pin_sampler(dataset_dir, plan.pin)
+    writer = CoTShardWriter(dataset_dir, spec)
     todo = writer.missing()
     if todo.size < spec.n_samples:
         log.info("resuming %s: %d of %d samples done, %d to go", dataset_dir, spec.n_samples - todo.size,
@@ -295,8 +345,8 @@ def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None 
     counts = dataset_counts(dataset_dir, spec.n_samples)
     summary = {**counts, "dataset_dir": str(dataset_dir), "generator": str(cfg.generator),
                "inputs": list(spec.input_names), "bounds": spec.bounds, "method": spec.method,
-               "seed": spec.seed, "n_simulated_this_run": int(n_sim), "n_failed_this_run": int(n_nan),
-               "rollout_wall_s": round(wall, 3),
+               "seed": spec.seed, "warnings": list(spec.warnings), "n_simulated_this_run": int(n_sim),
+               "n_failed_this_run": int(n_nan), "rollout_wall_s": round(wall, 3),
                "samples_per_s": round(n_sim / wall, 3) if wall > 0 else None,
                "physics_steps_per_s": round(phys_steps / wall, 1) if wall > 0 else None}
     text = json.dumps(summary, indent=1)
@@ -320,7 +370,7 @@ def _track(cfg: DictConfig, out: Path, summary: Mapping[str, Any]) -> None:
 
 
 def validate_sample(cfg: DictConfig) -> Any:
-    """Schema, ranges and the training groups (as the eval apps do) before any rollout."""
+    """Schema, ranges and the training groups (as the eval apps do); raises ConfigError."""
     from exoplore.eval_config import validate_eval
 
     return validate_eval(cfg)

@@ -1,0 +1,240 @@
+"""One-line errors for every app (train, rollout, pws, sample, optimize, study, report).
+
+Why: a bad input should cost a second and say what to change, not end in a traceback after the
+env is built. Every app checks its inputs before any work; a failure prints one line
+``error: <key>=<value> ...; allowed: ...`` and exits 1, or 2 for usage (a command line that
+does not compose: unknown key or option, wrong type, missing required value, bad flag).
+``HYDRA_FULL_ERROR=1`` turns all of this off and shows the original exception with its traceback.
+
+- :func:`launch` (each root script's ``__main__``): Hydra's own argument parser, composition,
+  the writable run dir and the app's checks (config, generator and dataset files, ranges),
+  before Hydra creates the run dir;
+- :func:`run_checked` (inside the Hydra task, so also for each job of a ``-m`` sweep): the
+  app's checks again under :func:`input_errors`, then the work under :func:`work_errors` (a
+  full disk or an unwritable file).
+
+Library functions raise ordinary exceptions (``ConfigError``, ``ValueError``, ...); only these
+app boundaries turn them into one line.
+"""
+
+from __future__ import annotations
+
+import errno
+import importlib
+import logging
+import os
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
+
+from exoplore.config import ConfigError, check
+
+FAILED, USAGE = 1, 2
+# OSErrors that mean "the output cannot be written", not a bug
+DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS})
+# Hydra flags that do not run the task (help, --cfg, ...) or run several (-m): no pre-check
+NO_PRECHECK_FLAGS = ("help", "hydra_help", "cfg", "info", "shell_completion", "multirun",
+                     "experimental_rerun", "config_path", "config_name", "config_dir")
+T = TypeVar("T")
+
+
+class UsageError(ConfigError):
+    """A command line that does not compose (exit code 2)."""
+
+
+def full_errors() -> bool:
+    """Hydra's switch for complete tracebacks (same test as Hydra's own)."""
+    return os.environ.get("HYDRA_FULL_ERROR") == "1"
+
+
+def one_line(text: str) -> str:
+    """The non-empty lines of ``text`` joined with '; ' (messages of Hydra and OmegaConf span lines)."""
+    lines = [ln.strip().rstrip(".") for ln in str(text).splitlines()]
+    return "; ".join(ln for ln in lines if ln)
+
+
+def first_line(text: Any) -> str:
+    """The first non-empty line (OmegaConf appends ``full_key:``/``object_type=`` lines)."""
+    return next((ln.strip() for ln in str(text).splitlines() if ln.strip()), "")
+
+
+def message_of(err: BaseException) -> str:
+    """What an exception says, without Python's decorations (quotes of KeyError, errno prefix)."""
+    from omegaconf.errors import MissingMandatoryValue, OmegaConfBaseException
+
+    if isinstance(err, MissingMandatoryValue):
+        key = err.full_key or "a key"
+        return f"{key} is required (it is ??? in the config); give {key}=VALUE"
+    if isinstance(err, OmegaConfBaseException) and getattr(err, "full_key", None):
+        return f"{err.full_key}: {first_line(getattr(err, 'msg', None) or err)}"
+    if isinstance(err, KeyError) and err.args:
+        return str(err.args[0])
+    if isinstance(err, OSError) and err.filename and err.strerror:
+        return f"{err.filename}: {err.strerror}"
+    return str(err)
+
+
+def fail(message: str, code: int = FAILED) -> NoReturn:
+    """Exit with ``error: message`` on one line (the message of SystemExit, for sweep job status)."""
+    line = f"error: {one_line(message)}"
+    if code == FAILED:
+        raise SystemExit(line)
+    print(line, file=sys.stderr)
+    raise SystemExit(code)
+
+
+def _exit_code(err: BaseException) -> int:
+    from omegaconf.errors import MissingMandatoryValue
+
+    return USAGE if isinstance(err, (UsageError, MissingMandatoryValue)) else FAILED
+
+
+@contextmanager
+def input_errors() -> Iterator[None]:
+    """Around an app's checks: a bad value, file or config key -> one line (module docstring)."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        yield
+    except (ValueError, KeyError, OSError, OmegaConfBaseException) as err:
+        if full_errors():
+            raise
+        fail(message_of(err), _exit_code(err))
+
+
+@contextmanager
+def work_errors() -> Iterator[None]:
+    """Around an app's work: a config error found late, a full disk or an unwritable output -> one line."""
+    try:
+        yield
+    except ConfigError as err:
+        if full_errors():
+            raise
+        fail(str(err))
+    except OSError as err:
+        if full_errors() or err.errno not in DISK_ERRNOS:
+            raise
+        what = "disk full" if err.errno in (errno.ENOSPC, errno.EDQUOT) else "cannot write"
+        fail(f"{what}: {err.filename or 'an output file'} ({err.strerror})")
+
+
+def run_checked(checks: Callable[[], T], work: Callable[[T], Any]) -> Any:
+    """``work(checks())``: every input checked before any work, both with one-line errors."""
+    with input_errors():
+        checked = checks()
+    with work_errors():
+        return work(checked)
+
+
+def check_writable(key: str, path: str | os.PathLike) -> Path:
+    """An output directory that exists or can be created: its nearest existing parent is a
+    writable directory. Returns the path; raises :class:`ConfigError` naming ``key``."""
+    target = Path(path).absolute()
+    probe = target
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    check(probe.is_dir(), key, str(path), f"a directory that can be written ({probe} is not a directory)")
+    check(os.access(probe, os.W_OK | os.X_OK), key, str(path),
+          f"a directory that can be written ({probe} is not writable)")
+    return target
+
+
+# ------------------------------------------------------------------------------ before Hydra runs
+def launch(main: Callable[[], Any], script: str, config_name: str,
+           validate: Callable[[Any], Any] | str | None = None) -> None:
+    """Run the Hydra app ``main`` (defined in ``script``) after checking its command line.
+
+    ``validate`` may be ``"module:function"``, imported only once the command line composes, so
+    a typo costs no import of torch.
+
+    The pre-check parses the arguments as Hydra does, composes ``config_name`` from the
+    ``conf/`` beside ``script``, checks that ``hydra.run.dir`` can be written and runs
+    ``validate(cfg)`` (the app's checks), so a bad input fails in one composition, before
+    Hydra creates the run dir (the task checks again: cheap next to the work). Flags that
+    print instead of run (``--help``, ``--cfg``) and multiruns skip it: a sweep's jobs are
+    checked one by one in their tasks.
+    """
+    if not full_errors():
+        overrides = plain_overrides(sys.argv[1:])
+        if overrides is not None:
+            precheck(Path(script).resolve().parent / "conf", config_name, overrides, validate)
+    main()
+
+
+def plain_overrides(argv: list[str]) -> list[str] | None:
+    """The overrides of a plain run, None when a flag asks for something else; a bad flag exits 2."""
+    from hydra._internal.utils import get_args_parser
+
+    parser = get_args_parser()
+    parser.error = lambda message: fail(message, USAGE)  # argparse would print its usage block
+    args = parser.parse_args(argv)
+    if any(getattr(args, flag, None) for flag in NO_PRECHECK_FLAGS):
+        return None
+    return list(args.overrides)
+
+
+def precheck(conf_dir: Path, config_name: str, overrides: list[str],
+             validate: Callable[[Any], Any] | str | None) -> None:
+    """Compose, check the run dir and validate, exiting with one line on the first problem."""
+    from omegaconf import OmegaConf, open_dict
+
+    cfg = compose_or_exit(conf_dir, config_name, overrides)
+    with input_errors():
+        run_dir = OmegaConf.select(cfg, "hydra.run.dir", throw_on_resolution_failure=False)
+        if run_dir:
+            check_writable("hydra.run.dir", run_dir)
+        if isinstance(validate, str):
+            module, name = validate.split(":")
+            validate = getattr(importlib.import_module(module), name)
+        if validate is not None:
+            with open_dict(cfg):  # the job's config, still typed (a masked copy would lose the schema)
+                del cfg["hydra"]
+            logging.disable(logging.WARNING)  # the task validates again and logs its warnings once
+            try:
+                validate(cfg)
+            finally:
+                logging.disable(logging.NOTSET)
+
+
+def compose_or_exit(conf_dir: Path, config_name: str, overrides: list[str]) -> Any:
+    """The composed config (with its ``hydra`` node); a command line that does not compose exits 2."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException, MissingConfigException
+    from omegaconf.errors import OmegaConfBaseException
+
+    parser = OverridesParser.create()
+    for override in overrides:  # one at a time, so the message names the bad one
+        try:
+            parser.parse_overrides([override])
+        except HydraException as err:
+            fail(f"cannot parse the override {override!r}: {one_line(err).split('; See https')[0]}", USAGE)
+    try:
+        with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
+            cfg = compose(config_name, overrides, return_hydra_config=True)
+            check_choices(cfg, conf_dir)
+    except UsageError as err:
+        fail(str(err), USAGE)
+    except MissingConfigException as err:
+        lines = str(err).splitlines()
+        options = f"; allowed: {', '.join(err.options)}" if err.options else ""
+        fail(f"{lines[0]}{options}", USAGE)
+    except (HydraException, OmegaConfBaseException) as err:
+        cause = f"; {first_line(err.__cause__)}" if err.__cause__ else ""
+        fail(f"{one_line(err)}{cause}", USAGE)
+    return cfg
+
+
+def check_choices(cfg: Any, conf_dir: Path) -> None:
+    """Every chosen group option exists: an ``optional`` group (``experiment``) would skip a typo."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    loader = GlobalHydra.instance().config_loader()
+    for group, option in cfg.hydra.runtime.choices.items():
+        if option is None or group.startswith("hydra/") or (conf_dir / group / f"{option}.yaml").is_file():
+            continue  # the file test first: listing a group's options costs 0.1 s
+        options = loader.get_group_options(group)
+        if options and option not in options:
+            raise UsageError(f"{group}={option!r} is not allowed; allowed: {', '.join(options)}")
