@@ -68,9 +68,6 @@ def test_batched_step_equals_independent_mj_step(human):
             np.testing.assert_allclose(getattr(be, name)[i], getattr(d, name), atol=1e-10, err_msg=name)
         np.testing.assert_allclose(be.xpos[i], d.xpos, atol=1e-10)
         np.testing.assert_allclose(be.xquat[i], d.xquat, atol=1e-10)
-    # contact wrenches are computed (a head acceleration sensor makes MuJoCo fill cfrc_ext)
-    feet = [human.body_ids[b] for b in ("calcn_r", "calcn_l", "toes_r", "toes_l")]
-    assert np.abs(be.cfrc_ext[:, feet]).max() > 1.0
     out = be.mass_matrix()
     assert be.mass_matrix(out=out) is out
 
@@ -176,3 +173,34 @@ def test_sparse_mass_matrix_and_fused_finite_check(human):
     expected = np.isfinite(be.qpos).all(axis=1) & np.isfinite(be.qvel).all(axis=1)
     assert be.finite().tolist() == expected.tolist() == [True, False, True, False]
     assert PhysicsBackend.finite(be).tolist() == expected.tolist()
+
+
+def test_foot_contact_sensors_equal_the_contact_forces(human):
+    """The GRF sensors (net floor contact force per foot body) against mj_contactForce summed
+    in the world frame; cfrc_ext would not do: MuJoCo 4 adds the muscles' pull to it."""
+    from exoplore.sim.model import FOOT_CONTACT_BODIES, foot_sensor_name
+
+    m = human.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = human.standing_qpos
+    d.qpos[2] -= 0.01  # 1 cm into the floor: firm contacts under both feet
+    d.ctrl[human.muscle_actuators] = 0.5  # muscles pulling on the heels must not count
+    mujoco.mj_forward(m, d)
+    for side in FOOT_CONTACT_BODIES:
+        for body in side:
+            b = m.body(body).id
+            expected = np.zeros(3)
+            for i in range(d.ncon):
+                c = d.contact[i]
+                bodies = (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+                if b in bodies and 0 in bodies:
+                    f = np.zeros(6)
+                    mujoco.mj_contactForce(m, d, i, f)
+                    world = c.frame.reshape(3, 3).T @ f[:3]  # force of geom1 on geom2, world frame
+                    expected += world if bodies[1] == b else -world  # on the foot
+            sensor = m.sensor(foot_sensor_name(body)).id
+            got = -d.sensordata[m.sensor_adr[sensor]:m.sensor_adr[sensor] + 3]
+            np.testing.assert_allclose(got, expected, atol=1e-6, err_msg=body)
+    total = -sum(d.sensordata[m.sensor_adr[m.sensor(foot_sensor_name(b)).id] + 2]
+                 for side in FOOT_CONTACT_BODIES for b in side)
+    assert total > 100.0  # the feet do carry load here

@@ -41,6 +41,7 @@ from exoplore.envs.mirror import other_side
 from exoplore.mee.table import muscle_geometry
 from exoplore.sim.balance import BalanceFeedback
 from exoplore.sim.exo_controller import DelayedOutputFeedback
+from exoplore.sim.model import foot_sensor_name
 from exoplore.sim.muscles import MuscleAffineMap
 from exoplore.sim.reference_gait import ReferenceGait, phase_rate, step_length, target_speed
 from exoplore.sim.stable_pd import StablePD
@@ -263,6 +264,9 @@ class GaitSimulation:
         self.body_ids = np.array([m.body(b).id for b in OBS_BODIES])
         self.body_perm = np.array([OBS_BODIES.index(other_side(b)) for b in OBS_BODIES])
         self.foot_ids = np.array([[m.body(b).id for b in side] for side in FOOT_BODIES])  # (2, 2)
+        # sensordata columns of the foot contact sensors: (2 sides, 2 bodies, 3 force components)
+        self.grf_cols = np.array([[m.sensor_adr[m.sensor(foot_sensor_name(b)).id] + np.arange(3) for b in side]
+                                  for side in FOOT_BODIES])
         self.heel_ids = self.foot_ids[:, 0]
         self.id = {b: m.body(b).id for b in ("pelvis", "torso", "head")}
         self.root_body = int(m.body_rootid[self.id["pelvis"]])
@@ -562,9 +566,9 @@ class GaitSimulation:
         quat = np.nan_to_num(quat_raw)
         quat[~np.isfinite(quat_raw).all(-1)] = (1.0, 0.0, 0.0, 0.0)
         rot = np.einsum("nbij,bjk->nbik", quat_to_mat(quat), self.rest_rot_t)
-        feet = np.nan_to_num(b.cfrc_ext[:, self.foot_ids])  # (N, 2, 2, 6)
-        fz = feet[..., 5].sum(-1)  # (N, 2)
-        grf = feet[..., 3:].sum(2)  # (N, 2, 3)
+        # net floor contact force of each foot's bodies from the contact sensors (N, 2, 3)
+        grf = -np.nan_to_num(b.field("sensordata")[:, self.grf_cols]).sum(2)
+        fz = grf[..., 2]
         return {
             "pos": pos,
             "rot": rot,

@@ -13,8 +13,8 @@
   ``body_mass`` (upper-body segments are de Leva fractions of it); the exo comes on top;
 - swaps the foot contact for boxes (:mod:`exoplore.sim.feet`) when ``feet='box'``;
 - adds the exo (:mod:`exoplore.sim.exo_body`) when ``exo.enabled``;
-- adds head sensors (site ``head``: ``head_linacc``, ``head_angacc``, ``head_gyro``); an
-  acceleration sensor also makes MuJoCo compute ``cfrc_ext`` (contact wrenches per body);
+- adds head sensors (site ``head``: ``head_linacc``, ``head_angacc``, ``head_gyro``) and one
+  contact sensor per foot body (``grf_<body>``: net floor contact force, world frame);
 - computes a standing pose that satisfies the knee couplings with the feet on the floor,
   stored as ``HumanModel.standing_qpos`` and as keyframe ``stand``.
 
@@ -226,11 +226,30 @@ def _scale_legs(spec: mujoco.MjSpec, compiled: mujoco.MjModel, target: float) ->
         b.iquat = compiled.body_iquat[i].tolist()
 
 
+# Foot bodies whose floor contact forces make the ground reaction force (side order R, L).
+FOOT_CONTACT_BODIES = (("calcn_r", "toes_r"), ("calcn_l", "toes_l"))
+# contact sensor: intprm = (data fields bitmask: force = 2, reduce: netforce = 3, num = 1)
+_NET_CONTACT_FORCE = (2, 3, 1)
+
+
+def foot_sensor_name(body: str) -> str:
+    return f"grf_{body}"
+
+
 def _add_sensors(spec: mujoco.MjSpec) -> None:
     site, kind = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtSensor
     for name, sensor in (("head_linacc", kind.mjSENS_FRAMELINACC), ("head_angacc", kind.mjSENS_FRAMEANGACC),
                          ("head_gyro", kind.mjSENS_GYRO)):
         spec.add_sensor(name=name, type=sensor, objtype=site, objname="head")
+    # Net floor contact force on each foot body, world frame (what the foot exerts on the world;
+    # the GRF is minus it). cfrc_ext cannot serve: in MuJoCo 4 it also carries the spatial
+    # tendons' (muscles') pull on a body, e.g. ~180 N of passive tension on the heel in the air.
+    body = mujoco.mjtObj.mjOBJ_BODY
+    for side in FOOT_CONTACT_BODIES:
+        for name in side:
+            sensor = spec.add_sensor(name=foot_sensor_name(name), type=kind.mjSENS_CONTACT, objtype=body,
+                                     objname=name, reftype=body, refname="world")
+            sensor.intprm[:3] = _NET_CONTACT_FORCE
 
 
 def _standing(model: mujoco.MjModel, coupling: KneeCoupling, geoms: np.ndarray) -> np.ndarray:

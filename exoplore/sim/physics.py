@@ -27,8 +27,10 @@ _W = mujoco.mjtWarning
 _INSTABILITY_WARNINGS = np.array([int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC,
                                                    _W.mjWARN_BADCTRL)])
 # derived fields bound by default: what stable PD, the muscle map, rewards and obs read
+# (cfrc_ext is not among them: in MuJoCo 4 it includes the spatial tendons' pull on each body, so
+# the feet's floor contact comes from contact sensors in sensordata; bind it explicitly if needed)
 DEFAULT_FIELDS = ("M", "qfrc_bias", "qfrc_passive", "actuator_moment", "actuator_length", "actuator_velocity",
-                  "actuator_force", "cfrc_ext", "xpos", "xquat", "cvel", "subtree_com", "sensordata")
+                  "actuator_force", "xpos", "xquat", "cvel", "subtree_com", "sensordata")
 
 
 def _ids(ids, nsim: int) -> np.ndarray:
