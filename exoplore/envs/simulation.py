@@ -265,8 +265,8 @@ class GaitSimulation:
         self.body_perm = np.array([OBS_BODIES.index(other_side(b)) for b in OBS_BODIES])
         self.foot_ids = np.array([[m.body(b).id for b in side] for side in FOOT_BODIES])  # (2, 2)
         # sensordata columns of the foot contact sensors: (2 sides, 2 bodies, 3 force components)
-        self.grf_cols = np.array([[m.sensor_adr[m.sensor(foot_sensor_name(b)).id] + np.arange(3) for b in side]
-                                  for side in FOOT_BODIES])
+        adr = {b: m.sensor_adr[m.sensor(foot_sensor_name(b)).id] for side in FOOT_BODIES for b in side}
+        self.grf_cols = np.array([[adr[b] + np.arange(3) for b in side] for side in FOOT_BODIES])
         self.heel_ids = self.foot_ids[:, 0]
         self.id = {b: m.body(b).id for b in ("pelvis", "torso", "head")}
         self.root_body = int(m.body_rootid[self.id["pelvis"]])
