@@ -1,4 +1,5 @@
 # Primary config of `python rollout.py`: deterministic rollouts of an exported gait data generator.
+#   python rollout.py      # the shipped generator (models/healthy_noexo), its figures and a video
 #   python rollout.py generator=outputs/DATE/TIME/generator.pt stride=1.0 cadence=1.0 kappa=10 delay=0.2
 #   python rollout.py generator=... 'samples=[{stride: 0.9, cadence: 1.0}, {stride: 1.1, cadence: 1.1, kappa: 5}]'
 # The training groups below describe the simulation; by default (config_from_generator) the ones
@@ -17,7 +18,7 @@ defaults:
   - optional experiment: null
   - _self_
 
-generator: ???               # path of an exported generator (a training run's generator.pt)
+generator: models/healthy_noexo/generator.pt  # an exported generator (a training run's generator.pt)
 config_from_generator: true
 stride: 1.0                  # stride ratio (x 1.34 m); step length = 0.67 m x ratio
 cadence: 1.0                 # cadence ratio (x 1/1.1 s); step frequency = 1.82 steps/s x ratio
@@ -41,7 +42,7 @@ rollout:                     # REFERENCE sec. 8: skip 3 s and 5 cycles, keep 10
 
 figures: true
 video:
-  enabled: false
+  enabled: true              # offscreen (MUJOCO_GL=egl); video.enabled=false skips it
   sample: 0
   format: mp4                # mp4 | gif
   fps: 25

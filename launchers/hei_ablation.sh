@@ -38,6 +38,6 @@ done
 
 multirun train train.py "experiment=$PRESET" exo=gems "reward=$(join "${REWARDS[@]}")" "seed=$SEEDS" \
     'hydra.sweep.subdir=${hydra.runtime.choices.reward}_seed${seed}'
-multirun rollout rollout.py "generator=$(join "${GENERATORS[@]}")" "$SAMPLES" "${ROLLOUT[@]}"
+multirun rollout rollout.py "generator=$(join "${GENERATORS[@]}")" "$SAMPLES" video.enabled=false "${ROLLOUT[@]}"
 single report report.py "sweeps=[$(stage_dir train),$(stage_dir rollout)]" "label_by=[reward]"
 finish

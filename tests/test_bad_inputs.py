@@ -33,7 +33,7 @@ GROUPS = (("rollout", "sample", "pws", "report"), ("train", "study", "optimize")
 # Settings that keep a case small if its check ever stops failing (dropped when the case sets the key).
 SMALL = {
     "train": ["experiment=smoke", "env.physics_threads=1", "logger=none"],
-    "rollout": ["env.physics_threads=1", "rollout.duration_s=0.5", "figures=false"],
+    "rollout": ["env.physics_threads=1", "rollout.duration_s=0.5", "figures=false", "video.enabled=false"],
     "pws": ["env.physics_threads=1", "rollout.duration_s=0.5", "figures=false", "grid.stride_ratio=[1.0]",
             "grid.cadence_ratio=[1.0]"],
     "sample": ["n_samples=4", "env.physics_threads=1", "rollout.duration_s=0.5", "progress=false"],
@@ -63,7 +63,7 @@ CASES = [
     ("train", ["ppo.lr=-1"], "ppo.lr", 1),
     ("train", ["env.num_envs=[1,2"], "env.num_envs", 2),
     ("train", ["mee.alpha=1,2"], "mee.alpha", 2),
-    ("rollout", [], "generator", 2),
+    ("rollout", ["generator=???"], "generator", 2),
     ("rollout", ["generator=/nonexistent.pt"], "/nonexistent.pt", 1),
     ("rollout", ["generator={garbage}"], "{garbage}", 1),
     ("rollout", ["generator={other}"], "{other}", 1),
