@@ -32,7 +32,8 @@ GRID = [(s, c) for s in (0.8, 1.0, 1.2) for c in (0.85, 1.0, 1.15)]
 
 
 def main() -> dict:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--generator", type=Path, default=REPO / "models" / "healthy_noexo" / "generator.pt")
     parser.add_argument("--seconds", type=float, default=20.0)
     args = parser.parse_args()
