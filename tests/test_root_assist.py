@@ -116,3 +116,12 @@ def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
     resumed = Trainer(cfg, env, tmp_path, progress=False)
     assert resumed.root_assist.level == 0.25 and resumed.root_assist.last_decay == 2
     resumed.close()
+
+
+def test_decay_waits_for_the_required_reward_terms():
+    """With min_terms the assist only decays once the batch's reward terms show the skill too."""
+    s = spring(decay=0.5, min_interval=1, min_terms={"gait/vel": 0.5})
+    assert not s.update(1, 19.0, 20.0, {"gait/vel": 0.3}) and s.level == 1.0  # long but too slow
+    assert not s.update(2, 19.0, 20.0, {}) and s.level == 1.0  # term not logged: no decay
+    assert s.update(3, 19.0, 20.0, {"gait/vel": 0.6, "arm": 0.1}) and s.level == 0.5
+    assert not s.update(4, 5.0, 20.0, {"gait/vel": 0.9})  # short episodes still block it

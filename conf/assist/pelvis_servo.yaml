@@ -14,3 +14,4 @@ decay: 0.75
 length_frac: 0.7
 min_interval: 10
 off_below: 1.0
+min_terms: {}

@@ -15,3 +15,4 @@ decay: 0.8
 length_frac: 0.7
 min_interval: 10
 off_below: 1.0
+min_terms: {}          # reward-term batch means also required to decay, e.g. {gait/vel: 0.5}

@@ -13,7 +13,9 @@
 #   it the supported body stands still, and exp(-10 x^2) of a 1 m/s speed error is flat (5e-5),
 #   so there is nothing to learn from; with it the early muscle-driven body is pushed along
 #   with its feet dragging (no gait cycle, so r_head = r_sway = 1) until the MCN and PoseNet
-#   learn to step;
+#   learn to step. With a stiff vertical spring nobody falls, so survival alone let the
+#   assist decay every 20 iterations while the velocity reward fell from 0.8 to 0.13 (run
+#   "main" before 10:40, docs/walking.md): the decay also waits for r_vel >= 0.5;
 # - smaller, more frequent PPO batches with more epochs and a higher learning rate;
 # - less exploration noise (log-std 0.2 on the legs, the successor code's start value);
 # - 20 s episodes (the acceptance horizon) and an earlier widening of the gait parameters;
@@ -34,6 +36,7 @@ assist:
   kp_rotation: 3000.0
   episode_floor: 1.0
   min_interval: 20
+  min_terms: {gait/vel: 0.5}  # and only while the policy keeps the speed within ~0.26 m/s
 ppo:
   lr: 1.0e-4
   lr_final: 5.0e-5

@@ -260,15 +260,17 @@ class Trainer:
         out["train/episode_length_all_s"] = self.episodes.typical_length() / self.control_hz
         out.update(unstable_resets(batch, done))
         out.update(self._feed_severity_sampler(batch, done, lengths))
-        out.update(self._update_root_assist(out["train/episode_length_all_s"]))
+        out.update(self._update_root_assist(out["train/episode_length_all_s"], {
+            k.removeprefix("reward_terms/"): v for k, v in out.items() if k.startswith("reward_terms/")}))
         return out
 
-    def _update_root_assist(self, mean_episode_s: float) -> dict[str, float]:
+    def _update_root_assist(self, mean_episode_s: float, term_means: dict[str, float]) -> dict[str, float]:
         """Weaken the virtual root assist once episodes are long (its own rule); log its level."""
         assist = self.root_assist
         if assist is None or not hasattr(assist, "update"):
             return {}
-        changed = assist.update(self.iteration, mean_episode_s, float(self.cfg.env.horizon_s))
+        horizon = float(self.cfg.env.horizon_s)
+        changed = assist.update(self.iteration, mean_episode_s, horizon, term_means)
         return {"assist/level": float(assist.level), "assist/decayed": float(changed)}
 
     def _feed_severity_sampler(self, batch: TensorDictBase, done: torch.Tensor,

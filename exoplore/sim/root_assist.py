@@ -16,8 +16,11 @@ training and remove it as the policy learns. :class:`RootSpring` applies, throug
 an episode. Across training ``level`` (1 at the start) is multiplied by ``decay`` whenever the
 mean training episode length exceeds ``length_frac`` of the horizon, at least ``min_interval``
 iterations apart, and set to 0 once ``level * max gain < off_below`` (:meth:`RootSpring.update`;
-driven by the trainer, saved in its checkpoint). Explicit PD: with these gains and a 2 ms step
-the servo is far inside its stability limit (the body's composite mass and inertia are large).
+driven by the trainer, saved in its checkpoint). ``min_terms`` (e.g. ``{"gait/vel": 0.5}``)
+also requires those reward terms' batch means: with a stiff vertical spring nobody falls, so
+survival alone would let the assist decay on schedule whether or not the policy has learnt.
+Explicit PD: with these gains and a 2 ms step the servo is inside its stability limit (the
+orientation damping must stay <= ~100 N m s/rad; 200 goes unstable, docs/walking.md).
 
 ``none`` never pushes. Evaluation apps (rollout, pws, sample, study) always build their env
 with ``none`` (:func:`exoplore.rollout.runner` asserts it).
@@ -49,7 +52,8 @@ class NoAssist:
     def strength(self, time: np.ndarray) -> np.ndarray:
         return np.zeros_like(time)
 
-    def update(self, iteration: int, mean_episode_s: float, horizon_s: float) -> bool:
+    def update(self, iteration: int, mean_episode_s: float, horizon_s: float,
+               term_means: dict[str, float] | None = None) -> bool:
         return False
 
     def state_dict(self) -> dict[str, Any]:
@@ -66,7 +70,8 @@ class RootSpring:
     def __init__(self, kp_lateral: float = 1000.0, kp_vertical: float = 1000.0, kv_linear: float = 500.0,
                  kv_forward: float = 500.0, kp_rotation: float = 1000.0, kv_rotation: float = 100.0,
                  episode_decay_s: float = 10.0, episode_floor: float = 0.3, decay: float = 0.8,
-                 length_frac: float = 0.7, min_interval: int = 10, off_below: float = 1.0) -> None:
+                 length_frac: float = 0.7, min_interval: int = 10, off_below: float = 1.0,
+                 min_terms: dict[str, float] | None = None) -> None:
         gains = dict(kp_lateral=kp_lateral, kp_vertical=kp_vertical, kv_linear=kv_linear,
                      kv_forward=kv_forward, kp_rotation=kp_rotation, kv_rotation=kv_rotation)
         for key, value in gains.items():
@@ -83,6 +88,7 @@ class RootSpring:
         self.episode_decay_s, self.episode_floor = float(episode_decay_s), float(episode_floor)
         self.decay, self.length_frac = float(decay), float(length_frac)
         self.min_interval, self.off_below = int(min_interval), float(off_below)
+        self.min_terms = {str(k): float(v) for k, v in (min_terms or {}).items()}
         self.max_gain = max(gains.values())
         self.level = 1.0
         self.last_decay: int | None = None
@@ -123,11 +129,16 @@ class RootSpring:
         return s * np.concatenate([lin, rot], axis=1)
 
     # ------------------------------------------------------------------ across training
-    def update(self, iteration: int, mean_episode_s: float, horizon_s: float) -> bool:
-        """Weaken by ``decay`` when episodes are long enough; True when it changed."""
+    def update(self, iteration: int, mean_episode_s: float, horizon_s: float,
+               term_means: dict[str, float] | None = None) -> bool:
+        """Weaken by ``decay`` when episodes are long enough (and ``min_terms`` are met by the
+        batch's reward-term means ``term_means``); True when it changed."""
         if self.level <= 0.0 or not math.isfinite(mean_episode_s):
             return False
         if mean_episode_s <= self.length_frac * horizon_s:
+            return False
+        means = term_means or {}
+        if any(not means.get(k, -math.inf) >= v for k, v in self.min_terms.items()):
             return False
         if self.last_decay is not None and iteration - self.last_decay < self.min_interval:
             return False

@@ -1,0 +1,46 @@
+"""The generator shipped in models/: it loads, is rollout.py's default, and matches its card."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from exoplore.learn.checkpoint import read_checkpoint
+from exoplore.learn.export import load_generator
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "models" / "healthy_noexo"
+
+
+def test_shipped_generator_is_the_rollout_default_and_loads():
+    default = OmegaConf.load(ROOT / "conf" / "rollout.yaml").generator
+    assert (ROOT / default).resolve() == (MODEL / "generator.pt").resolve()
+    gen = load_generator(MODEL / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    assert cfg.experiment_name == "workstation" and not cfg.exo.enabled
+    assert gen.obs_dim == 409 and gen.act_dim == 26
+    action = gen.policy(torch.zeros(3, gen.obs_dim))
+    assert action.shape == (3, 26) and torch.isfinite(action).all()
+
+
+def test_model_card_states_the_export_it_describes():
+    """The card's iteration and control-step count are the export's own (no stale card)."""
+    gen = load_generator(MODEL / "generator.pt")
+    card = (MODEL / "MODEL_CARD.md").read_text()
+    numbers = {int(x.replace(",", "")) for x in re.findall(r"\d[\d,]*", card)}
+    assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
+    metrics = json.loads((MODEL / "acceptance.json").read_text())
+    assert metrics["iteration"] == gen.meta["iteration"]
+
+
+@pytest.mark.skipif(not any((MODEL / "resume").glob("ckpt_*.pt")), reason="no resume checkpoint shipped")
+def test_resume_checkpoint_continues_the_export():
+    (ckpt,) = sorted((MODEL / "resume").glob("ckpt_*.pt"))
+    state, step = read_checkpoint(ckpt)
+    gen = load_generator(MODEL / "generator.pt")
+    assert step == gen.meta["iteration"] == state["iteration"]
