@@ -18,29 +18,20 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 
 from exoplore.envs import make_env
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def config(threads: int) -> dict:
-    def group(name, option):
-        return yaml.safe_load((CONF / name / f"{option}.yaml").read_text())
+def config(threads: int):
+    """The real conf/train.yaml composed by Hydra (exo on, healthy), ``threads`` physics threads."""
+    from hydra import compose, initialize_config_dir
 
-    cfg = {
-        "env": group("env", "walk"),
-        "model": group("model", "myolegs"),
-        "exo": group("exo", "gems"),
-        "reward": group("reward", "hei"),
-        "mee": group("mee", "alpha_beta"),
-        "pathology": group("pathology", "healthy"),
-        "mcn": group("mcn", "paper"),
-        "seed": 0,
-    }
-    cfg["env"]["physics_threads"] = threads
-    return cfg
+    import exoplore.config  # noqa: F401  (the schema in Hydra's ConfigStore)
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose("train", ["exo=gems", "pathology=healthy", f"env.physics_threads={threads}"])
 
 
 def breakdown(env, td, action, steps: int) -> list[tuple[str, float, float]]:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -78,7 +79,7 @@ def main() -> dict:
     phase = [r for r in rows if r["kind"] == "phase"]
     grid = [r for r in rows if r["kind"] == "grid"]
     phase_ok = [r["walked"] and r["speed_ok"] and min(r["strikes"]) >= 15 for r in phase]
-    summary = {"generator": str(args.generator), "iteration": gen.meta.get("iteration"),
+    summary = {"generator": os.path.relpath(args.generator), "iteration": gen.meta.get("iteration"),
                "frames": gen.meta.get("frames"), "phases_walking": int(sum(phase_ok)),
                "phases_up_mean_s": round(float(np.mean([r["up_s"] for r in phase])), 2),
                "grid_walking": int(sum(r["walked"] for r in grid)),

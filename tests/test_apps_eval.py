@@ -23,8 +23,7 @@ from exoplore.rollout.trajectory import Trajectory, load_trajectory
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["env.num_envs=4", "env.physics_threads=1", "rollout.duration_s=2.0", "logger=none",
-        "video.enabled=false"]
+TINY = ["env.num_envs=4", "env.physics_threads=1", "rollout.duration_s=2.0", "logger=none"]
 
 
 def _app(script: str, overrides: list[str], run_dir: Path) -> subprocess.CompletedProcess:
