@@ -121,7 +121,15 @@ def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
 def test_decay_waits_for_the_required_reward_terms():
     """With min_terms the assist only decays once the batch's reward terms show the skill too."""
     s = spring(decay=0.5, min_interval=1, min_terms={"gait/vel": 0.5})
-    assert not s.update(1, 19.0, 20.0, {"gait/vel": 0.3}) and s.level == 1.0  # long but too slow
-    assert not s.update(2, 19.0, 20.0, {}) and s.level == 1.0  # term not logged: no decay
-    assert s.update(3, 19.0, 20.0, {"gait/vel": 0.6, "arm": 0.1}) and s.level == 0.5
-    assert not s.update(4, 5.0, 20.0, {"gait/vel": 0.9})  # short episodes still block it
+    assert not s.update(1, 19.0, 20.0, {}) and s.level == 1.0  # term never logged: no decay
+    assert not s.update(2, 19.0, 20.0, {"gait/vel": 0.3}) and s.level == 1.0  # long but too slow
+    # one good batch (e.g. right after a synchronised restart) moves the average only 10%
+    assert not s.update(3, 19.0, 20.0, {"gait/vel": 0.9, "arm": 0.1})
+    assert s.term_avg["gait/vel"] == pytest.approx(0.3 + 0.1 * (0.9 - 0.3)) and "arm" not in s.term_avg
+    for it in range(4, 40):
+        if s.update(it, 19.0, 20.0, {"gait/vel": 0.9}):
+            break
+    # the average 0.9 - 0.54 * 0.9^k first reaches 0.5 after k = 3 more good batches (iteration 6)
+    assert s.level == 0.5 and s.last_decay == 6
+    assert not s.update(8, 5.0, 20.0, {"gait/vel": 0.9})  # short episodes still block it
+    assert spring(min_terms={"gait/vel": 0.5}).load_state_dict(s.state_dict()) is None

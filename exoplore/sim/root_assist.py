@@ -17,8 +17,10 @@ an episode. Across training ``level`` (1 at the start) is multiplied by ``decay`
 mean training episode length exceeds ``length_frac`` of the horizon, at least ``min_interval``
 iterations apart, and set to 0 once ``level * max gain < off_below`` (:meth:`RootSpring.update`;
 driven by the trainer, saved in its checkpoint). ``min_terms`` (e.g. ``{"gait/vel": 0.5}``)
-also requires those reward terms' batch means: with a stiff vertical spring nobody falls, so
-survival alone would let the assist decay on schedule whether or not the policy has learnt.
+also requires those reward terms, averaged over iterations (an exponential moving average
+with weight ``TERM_EMA`` per iteration, so the one batch after all sims restart together at
+the commanded speed does not pass): with a stiff vertical spring nobody falls, so survival
+alone would let the assist decay on schedule whether or not the policy has learnt.
 Explicit PD: with these gains and a 2 ms step the servo is inside its stability limit (the
 orientation damping must stay <= ~100 N m s/rad; 200 goes unstable, docs/walking.md).
 
@@ -37,6 +39,7 @@ from exoplore.config import GROUP_VALIDATORS, ConfigError
 from exoplore.registry import Registry, build
 
 ROOT_ASSISTS: Registry[type] = Registry("root assist")
+TERM_EMA = 0.1  # weight of the newest iteration in the averages that min_terms compares
 
 
 @ROOT_ASSISTS.register("none")
@@ -89,6 +92,7 @@ class RootSpring:
         self.decay, self.length_frac = float(decay), float(length_frac)
         self.min_interval, self.off_below = int(min_interval), float(off_below)
         self.min_terms = {str(k): float(v) for k, v in (min_terms or {}).items()}
+        self.term_avg: dict[str, float] = {}
         self.max_gain = max(gains.values())
         self.level = 1.0
         self.last_decay: int | None = None
@@ -133,12 +137,15 @@ class RootSpring:
                term_means: dict[str, float] | None = None) -> bool:
         """Weaken by ``decay`` when episodes are long enough (and ``min_terms`` are met by the
         batch's reward-term means ``term_means``); True when it changed."""
+        for key, value in (term_means or {}).items():
+            if key in self.min_terms and math.isfinite(value):
+                old = self.term_avg.get(key)
+                self.term_avg[key] = value if old is None else old + TERM_EMA * (value - old)
         if self.level <= 0.0 or not math.isfinite(mean_episode_s):
             return False
         if mean_episode_s <= self.length_frac * horizon_s:
             return False
-        means = term_means or {}
-        if any(not means.get(k, -math.inf) >= v for k, v in self.min_terms.items()):
+        if any(not self.term_avg.get(k, -math.inf) >= v for k, v in self.min_terms.items()):
             return False
         if self.last_decay is not None and iteration - self.last_decay < self.min_interval:
             return False
@@ -149,11 +156,12 @@ class RootSpring:
         return True
 
     def state_dict(self) -> dict[str, Any]:
-        return {"level": self.level, "last_decay": self.last_decay}
+        return {"level": self.level, "last_decay": self.last_decay, "term_avg": dict(self.term_avg)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.level = float(state["level"])
         self.last_decay = state["last_decay"]
+        self.term_avg = dict(state.get("term_avg", {}))
 
 
 def make_root_assist(spec: Any, num_sims: int) -> NoAssist | RootSpring:
