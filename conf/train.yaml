@@ -24,7 +24,8 @@ seed: 0
 # Paper scale (impl): 10,005 PPO iterations without the exo, 24,005 with it.
 iterations: 10005
 checkpoint_every: 50
-torch_threads: 1
+torch_threads: 1        # torch threads while collecting (the physics threads own the cores)
+update_threads: auto   # torch threads of the PPO + MCN update; auto = one per core
 resume: null
 
 hydra:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +47,24 @@ def check_range(key: str, value: Any, lo: float, hi: float) -> None:
               f"values in [{lo}, {hi}]")
 
 
+def cpu_cores() -> int:
+    """Cores this process may run on (its CPU affinity, e.g. a Slurm or taskset allotment)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def check_threads(key: str, value: Any) -> None:
+    check(value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value >= 1),
+          key, value, "'auto' (one per core of this machine) or an integer >= 1")
+
+
+def resolve_threads(value: Any) -> int:
+    """A thread-count setting as a number: ``'auto'`` is :func:`cpu_cores`."""
+    return cpu_cores() if value == "auto" else int(value)
+
+
 def check_seed(key: str, value: Any) -> None:
     """A seed numpy and torch both accept (a negative one fails only after the env is built)."""
     check(isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= SEED_MAX, key, value,
@@ -61,7 +80,7 @@ class EnvConfig:
     control_hz: int = 50
     horizon_s: float = 40.0
     fall_height: float = 0.7
-    physics_threads: int = 2
+    physics_threads: Any = "auto"  # MuJoCo batch threads: 'auto' = one per core
     stride_ratio: list[float] = field(default_factory=lambda: [0.2, 1.4])
     cadence_ratio: list[float] = field(default_factory=lambda: [0.7, 1.4])
     action_scale: float = 0.04
@@ -75,7 +94,7 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         check(self.num_envs >= 1, "env.num_envs", self.num_envs, "an integer >= 1")
-        check(self.physics_threads >= 1, "env.physics_threads", self.physics_threads, "an integer >= 1")
+        check_threads("env.physics_threads", self.physics_threads)
         check(self.control_hz > 0 and self.sim_hz % self.control_hz == 0, "env.control_hz",
               self.control_hz, f"a positive divisor of env.sim_hz={self.sim_hz}")
         check(self.horizon_s > 0, "env.horizon_s", self.horizon_s, "> 0 seconds")
@@ -245,11 +264,13 @@ class TrainConfig:
     seed: int = 0
     iterations: int = 10005
     checkpoint_every: int = 50
-    torch_threads: int = 1
+    torch_threads: int = 1  # while collecting (the physics threads own the cores then)
+    update_threads: Any = "auto"  # torch threads of the PPO/MCN update: 'auto' = one per core
     resume: str | None = None
 
     def __post_init__(self) -> None:
         check_seed("seed", self.seed)
+        check_threads("update_threads", self.update_threads)
         check(self.iterations >= 1, "iterations", self.iterations, ">= 1")
         check(self.checkpoint_every >= 1, "checkpoint_every", self.checkpoint_every, ">= 1")
         check(self.torch_threads >= 1, "torch_threads", self.torch_threads, ">= 1")

@@ -90,3 +90,16 @@ def test_run_and_sweep_dirs(compose):
     assert hydra_cfg["run"]["dir"] == "outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}"
     assert hydra_cfg["sweep"]["dir"] == "outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}"
     assert hydra_cfg["sweep"]["subdir"] == "${hydra.job.num}_${hydra.job.override_dirname}"
+
+
+def test_thread_counts_default_to_the_cores_of_this_machine(compose, monkeypatch):
+    import os
+
+    from exoplore.config import cpu_cores, resolve_threads
+
+    cfg = validate(compose([]))
+    assert cfg.env.physics_threads == cfg.update_threads == "auto"
+    assert cpu_cores() == len(os.sched_getaffinity(0))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(64)))  # a 64-core allotment
+    assert resolve_threads("auto") == 64 and resolve_threads(3) == 3
+    assert validate(compose(["env.physics_threads=4", "update_threads=1"])).env.physics_threads == 4

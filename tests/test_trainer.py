@@ -64,6 +64,22 @@ def test_one_iteration_collects_trains_ppo_and_mcn(compose, tmp_path):
     trainer.close()
 
 
+def test_update_runs_with_update_threads_and_collection_with_torch_threads(compose, tmp_path):
+    cfg = compose(TINY + ["iterations=1", "torch_threads=1", "update_threads=2"])
+    trainer = make_trainer(cfg, tmp_path)
+    seen = {}
+    ppo_update = trainer.ppo.update
+
+    def spy(batch):
+        seen["update"] = torch.get_num_threads()
+        return ppo_update(batch)
+
+    trainer.ppo.update = spy
+    trainer.step()
+    assert seen["update"] == 2 and torch.get_num_threads() == 1  # restored for the next collection
+    trainer.close()
+
+
 def test_episode_length_in_seconds_and_velocity_error(compose, tmp_path):
     # No drift termination: every episode is truncated at horizon_s = 0.4 s (20 steps of 50 Hz).
     cfg = compose(TINY + ["iterations=1", "env.horizon_s=0.4"])

@@ -4,7 +4,7 @@ sim_hz: 500
 control_hz: 50
 horizon_s: 40.0
 fall_height: 0.7
-physics_threads: 2
+physics_threads: auto  # MuJoCo batch threads: auto = one per core of this machine
 stride_ratio: [0.2, 1.4]
 cadence_ratio: [0.7, 1.4]
 action_scale: 0.04

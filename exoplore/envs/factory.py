@@ -14,7 +14,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig
+from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig, resolve_threads
 from exoplore.envs.gait_env import GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
 from exoplore.sim.balance import make_balance
@@ -74,7 +74,7 @@ def make_env(
 
     human = build_model(model_cfg, exo_cfg)
     backend = BatchBackend(
-        human.model, n, env_cfg.physics_threads, fields=(*DEFAULT_FIELDS, "qfrc_constraint")
+        human.model, n, resolve_threads(env_cfg.physics_threads), fields=(*DEFAULT_FIELDS, "qfrc_constraint")
     )
     path_cfg = _plain(_get(cfg, "pathology")) or "healthy"
     pathology = pathology_pkg.make_pathology(path_cfg, seed=seed)

@@ -25,7 +25,8 @@ import logging
 import math
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase, ExplorationType
 from tqdm.auto import tqdm
 
-from exoplore.config import ConfigError
+from exoplore.config import ConfigError, resolve_threads
 from exoplore.learn.checkpoint import capture_rng_state, restore_rng_state, save_checkpoint
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
 from exoplore.learn.export import export_generator
@@ -102,6 +103,19 @@ class EpisodeTracker:
         self.last_length.zero_()
 
 
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``n`` torch threads, then restore the previous count. The update
+    phase uses every core; collection keeps one, since MuJoCo's pool threads own the cores
+    then (torch threads spinning beside them halved the env rate, issue #14)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _leaf_means(td: TensorDictBase, prefix: str) -> dict[str, float]:
     return {f"{prefix}/{'/'.join(k) if isinstance(k, tuple) else k}": float(v.float().mean())
             for k, v in td.items(include_nested=True, leaves_only=True)}
@@ -159,6 +173,7 @@ class Trainer:
             raise ConfigError(f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
                               f"env.num_envs={self.num_envs}")
         self.control_hz = float(cfg.env.control_hz)
+        self.update_threads = resolve_threads(cfg.get("update_threads", 1))
 
         self._seed_everything(int(cfg.seed))
         obs_dim = int(env.observation_spec["observation"].shape[-1])
@@ -216,15 +231,8 @@ class Trainer:
 
         self._dirty = True
         t1 = time.perf_counter()
-        metrics.update({f"ppo/{k}": v for k, v in self.ppo.update(batch).items()})
-        if self.mcn_trainer is not None:
-            tuples = _step_key(batch, "mcn")
-            if tuples is None:
-                raise KeyError("the env has an MCN but its steps carry no ('mcn', 'A' | 'b' | 'tau_mcn') "
-                               "tuples")
-            tuples = tuples.select(*TUPLE_KEYS).reshape(-1)
-            metrics.update({f"mcn/{k}": v for k, v in self.mcn_trainer.update(tuples).items()})
-        self.posenet.normalizer.update(batch["observation"])
+        with torch_threads(self.update_threads):
+            metrics.update(self._update(batch))
         t_learn = time.perf_counter() - t1
         self.iteration += 1
         self.frames += batch.numel()
@@ -239,6 +247,19 @@ class Trainer:
             self.tracker.log(metrics, step=self.iteration)
         if self.iteration % int(self.cfg.checkpoint_every) == 0:
             self.save()
+        return metrics
+
+    def _update(self, batch: TensorDictBase) -> dict[str, float]:
+        """PPO on the batch, the MCN on its tuples, the normaliser folds the batch in."""
+        metrics = {f"ppo/{k}": v for k, v in self.ppo.update(batch).items()}
+        if self.mcn_trainer is not None:
+            tuples = _step_key(batch, "mcn")
+            if tuples is None:
+                raise KeyError("the env has an MCN but its steps carry no ('mcn', 'A' | 'b' | 'tau_mcn') "
+                               "tuples")
+            tuples = tuples.select(*TUPLE_KEYS).reshape(-1)
+            metrics.update({f"mcn/{k}": v for k, v in self.mcn_trainer.update(tuples).items()})
+        self.posenet.normalizer.update(batch["observation"])
         return metrics
 
     def _batch_metrics(self, batch: TensorDictBase) -> dict[str, float]:
