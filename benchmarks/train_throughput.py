@@ -98,7 +98,8 @@ def train_rates(cfg, env, iterations: int) -> dict[str, float]:
         finally:
             trainer.close(close_env=False)
     return {"collect_control_steps_per_s": frames / collect, "train_control_steps_per_s": frames / wall,
-            "ppo_s_per_iter": ppo.total / iterations, "mcn_s_per_iter": (mcn.total if mcn else 0.0) / iterations,
+            "ppo_s_per_iter": ppo.total / iterations,
+            "mcn_s_per_iter": (mcn.total if mcn else 0.0) / iterations,
             "update_s_per_iter": (wall - collect) / iterations, "iteration_s": wall / iterations}
 
 
@@ -121,7 +122,8 @@ def main() -> None:
         env.close()
     from exoplore.config import resolve_threads
 
-    print(f"physics threads {resolve_threads(cfg.env.physics_threads)}, torch threads {torch.get_num_threads()} "
+    print(f"physics threads {resolve_threads(cfg.env.physics_threads)}, "
+          f"torch threads {torch.get_num_threads()} "
           f"(update {resolve_threads(cfg.update_threads)}), batch {cfg.ppo.frames_per_batch}")
     print(f"raw physics bound: {raw:,.0f} control steps/s")
     print(f"env:               {env_rate:,.0f} control steps/s ({env_rate / raw:.2f} of raw)")

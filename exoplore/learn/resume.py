@@ -36,8 +36,8 @@ LOG_DIRS = ("logs", "wandb")  # what the trackers write into a run dir (exoplore
 FRESH = "fresh"  # resume=fresh: start over in this run dir, deleting its checkpoints, logs and export
 # Config keys (or whole subtrees) a resumed run may change; see the module docstring for why.
 RESUME_SAFE_KEYS = (
-    "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "experiment_name", "logger",
-    "env.physics_threads", "env.num_envs",
+    "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "experiment_name",
+    "logger", "env.physics_threads", "env.num_envs",
     "ppo.lr", "ppo.lr_final", "ppo.lr_decay_iters", "ppo.epochs", "ppo.minibatch_size", "ppo.max_grad_norm",
     "mcn.lr", "mcn.epochs", "mcn.minibatch_size", "mcn.max_grad_norm",
 )
