@@ -89,6 +89,9 @@ def test_config_differences_and_the_safe_list():
     assert config_differences(old, new) == ["b", "logger.backend", "logger.x", "ppo.hidden", "ppo.lr"]
     assert [k for k in config_differences(old, new) if not is_safe(k)] == ["b", "ppo.hidden"]
     assert is_safe("logger.wandb.mode") and is_safe("env.physics_threads") and not is_safe("env.horizon_s")
+    # the assist's schedule may change (its level is in the checkpoint), its gains may not
+    assert is_safe("assist.off_below") and is_safe("assist.min_terms.gait/vel")
+    assert not is_safe("assist.kp_vertical") and not is_safe("assist.name")
     assert not any(k in RESUME_SAFE_KEYS for k in ("seed", "ppo.hidden", "mcn.hidden", "exo", "env.sim_hz"))
 
 

@@ -37,6 +37,9 @@ assist:
   episode_floor: 1.0
   min_interval: 20
   min_terms: {gait/vel: 0.5}  # and only while the policy keeps the speed within ~0.26 m/s
+  # off once level x 10 kN/m < 300 (level < 0.03: 90 N m/rad against the body's ~700 N m/rad
+  # gravity stiffness): the default 1 N/m would take ~30 more decays past where it matters
+  off_below: 300.0
 ppo:
   lr: 1.0e-4
   lr_final: 5.0e-5

@@ -12,7 +12,10 @@ Safe keys change how long and where a run goes, how it logs, and the optimisers'
 which the trainer reads from the config at every update (the PPO lr per iteration, the MCN lr
 set again after loading): nothing the checkpoint's tensors or the learning problem depend on.
 ``env.num_envs`` is safe too: the checkpoint holds no per-simulation state (a resumed run starts
-fresh episodes anyway). ``seed`` is not (the run would no longer be the seeded run it names).
+fresh episodes anyway). The root assist's schedule (``assist.decay``, ``length_frac``,
+``min_interval``, ``off_below``, ``min_terms``) is safe like a learning-rate schedule: the
+checkpoint holds its level and gate state, the config only says when it next decays; its gains
+are not. ``seed`` is not (the run would no longer be the seeded run it names).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ RESUME_SAFE_KEYS = (
     "logger", "env.physics_threads", "env.num_envs",
     "ppo.lr", "ppo.lr_final", "ppo.lr_decay_iters", "ppo.epochs", "ppo.minibatch_size", "ppo.max_grad_norm",
     "mcn.lr", "mcn.epochs", "mcn.minibatch_size", "mcn.max_grad_norm",
+    "assist.decay", "assist.length_frac", "assist.min_interval", "assist.off_below", "assist.min_terms",
 )
 MISSING = "<absent>"
 MAX_VALUE_CHARS = 40

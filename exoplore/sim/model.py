@@ -149,11 +149,18 @@ class HumanModel:
         """Copy of ``qpos`` (..., nq) with the dependent knee DoFs on their couplings."""
         return self.coupling.enforce(qpos)
 
+    def _scratch_data(self) -> mujoco.MjData:
+        """One MjData for kinematics queries, made on first use (allocating one per reset call
+        cost ~1 ms, issue #14)."""
+        if getattr(self, "_scratch", None) is None:
+            self._scratch = mujoco.MjData(self.model)
+        return self._scratch
+
     def place_on_floor(self, qpos: np.ndarray) -> np.ndarray:
         """Copy of ``qpos`` (N, nq) or (nq,), couplings enforced, root height set so that the
         lowest point of the foot contact geoms touches the floor (z = 0)."""
         out = self.consistent_qpos(np.atleast_2d(qpos))
-        data = mujoco.MjData(self.model)
+        data = self._scratch_data()
         for row in out:  # resets only: one mj_kinematics per sim
             row[2] -= lowest_point(self.model, data, row, self.foot_geoms)
         return out.reshape(np.shape(qpos))
