@@ -274,6 +274,28 @@ def test_kill_9_during_training_then_resume_continues_the_counter(compose, tmp_p
     assert trainer.iteration == latest + 1 and trainer.ppo.num_updates == latest + 1
 
 
+def test_sigterm_stops_after_the_iteration_with_a_checkpoint_and_the_export(compose, tmp_path):
+    # no periodic checkpoint: whatever is on disk afterwards was written because of the signal
+    over = TINY + ["iterations=100000", "checkpoint_every=100000", "logger=csv"]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(tmp_path), *over],
+                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    rows = tmp_path / "logs" / "scalars" / "iteration.csv"
+    deadline = time.time() + 60
+    try:
+        while time.time() < deadline and not (rows.exists() and len(rows.read_text().splitlines()) >= 3):
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+    (step, _), = list_checkpoints(tmp_path / "checkpoints")
+    assert step >= 2 and load_generator(tmp_path / "generator.pt").meta["iteration"] == step
+
+
 def test_one_iteration_on_the_real_gait_env(compose, tmp_path):
     """The trainer against the real env's key contract (smoke sizes, one iteration)."""
     envs = pytest.importorskip("exoplore.envs")

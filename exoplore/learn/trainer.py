@@ -24,6 +24,8 @@ from __future__ import annotations
 import logging
 import math
 import random
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -142,6 +144,42 @@ def unstable_resets(batch: TensorDictBase, done: torch.Tensor) -> dict[str, floa
 def _severity_sampler(env: EnvBase) -> Any:
     """The env's pathology-severity sampler (``env.sim.params.severity_sampler``), else None."""
     return getattr(getattr(getattr(env, "sim", None), "params", None), "severity_sampler", None)
+
+
+class StopRequest:
+    """While active, the first SIGTERM / SIGINT only sets ``requested`` (the signal's name), so a
+    loop can finish its iteration and checkpoint; the second one gets the previous handler
+    (Python's default: KeyboardInterrupt / termination). Inactive outside the main thread."""
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.requested: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested is None:
+            self.requested = signal.Signals(signum).name
+            log.warning("%s: stopping after this iteration (send it again to stop now)", self.requested)
+            return
+        previous = self._previous.get(signum)
+        if callable(previous):
+            previous(signum, frame)
+        elif signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        else:
+            raise SystemExit(128 + signum)
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+        self._previous.clear()
 
 
 class Trainer:
@@ -317,17 +355,24 @@ class Trainer:
 
     # ------------------------------------------------------------------------------- the loop
     def train(self) -> dict[str, float]:
-        """Iterate to ``cfg.iterations``; checkpoint every ``checkpoint_every`` and on the way out."""
+        """Iterate to ``cfg.iterations``; checkpoint every ``checkpoint_every`` and on the way out.
+
+        SIGTERM or SIGINT (``kill PID``, Ctrl-C) stops it after the current iteration, which is
+        checkpointed (and exported by :func:`run`); a second signal stops it at once, like the
+        default handlers, and the newest checkpoint is then the last one written."""
         total = int(self.cfg.iterations)
         metrics: dict[str, float] = {}
         bar = tqdm(total=total, initial=self.iteration, disable=not self.progress, desc="train", unit="it")
         try:
-            while self.iteration < total:
-                metrics = self.step()
-                bar.update(1)
-                bar.set_postfix(reward=f"{metrics['train/reward']:.3f}",
-                                sps=f"{metrics['time/env_steps_per_s']:.0f}",
-                                learn=f"{metrics['time/learn_s']:.2f}s", refresh=False)
+            with StopRequest() as stop:
+                while self.iteration < total and not stop.requested:
+                    metrics = self.step()
+                    bar.update(1)
+                    bar.set_postfix(reward=f"{metrics['train/reward']:.3f}",
+                                    sps=f"{metrics['time/env_steps_per_s']:.0f}",
+                                    learn=f"{metrics['time/learn_s']:.2f}s", refresh=False)
+                if stop.requested:
+                    log.info("stopped by %s after iteration %d", stop.requested, self.iteration)
         finally:
             bar.close()
             if self._dirty:
