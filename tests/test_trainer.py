@@ -247,22 +247,28 @@ KILL_SCRIPT = textwrap.dedent("""
 """)
 
 
-def test_kill_9_during_training_then_resume_continues_the_counter(compose, tmp_path):
-    over = TINY + ["iterations=100000"]
+def train_then_signal(run_dir: Path, overrides: list[str], ready, signum: int) -> subprocess.Popen:
+    """Train in a subprocess until ``ready()``, send it ``signum``, wait for it to end."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(tmp_path), *over],
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(run_dir), *overrides],
                             cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    ckpts = tmp_path / "checkpoints"
     deadline = time.time() + 60
     try:
-        while time.time() < deadline and not any(s >= 3 for s, _ in list_checkpoints(ckpts)):
+        while time.time() < deadline and not ready():
             assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
             time.sleep(0.05)
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=10)
+        proc.send_signal(signum)
+        proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()
+    return proc
+
+
+def test_kill_9_during_training_then_resume_continues_the_counter(compose, tmp_path):
+    ckpts = tmp_path / "checkpoints"
+    proc = train_then_signal(tmp_path, TINY + ["iterations=100000"],
+                             lambda: any(s >= 3 for s, _ in list_checkpoints(ckpts)), signal.SIGKILL)
     assert proc.returncode == -signal.SIGKILL
     latest = list_checkpoints(ckpts)[-1][0]
     assert latest >= 3
@@ -277,20 +283,9 @@ def test_kill_9_during_training_then_resume_continues_the_counter(compose, tmp_p
 def test_sigterm_stops_after_the_iteration_with_a_checkpoint_and_the_export(compose, tmp_path):
     # no periodic checkpoint: whatever is on disk afterwards was written because of the signal
     over = TINY + ["iterations=100000", "checkpoint_every=100000", "logger=csv"]
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(tmp_path), *over],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     rows = tmp_path / "logs" / "scalars" / "iteration.csv"
-    deadline = time.time() + 60
-    try:
-        while time.time() < deadline and not (rows.exists() and len(rows.read_text().splitlines()) >= 3):
-            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    three_rows = lambda: rows.exists() and len(rows.read_text().splitlines()) >= 3  # noqa: E731
+    proc = train_then_signal(tmp_path, over, three_rows, signal.SIGTERM)
     assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
     (step, _), = list_checkpoints(tmp_path / "checkpoints")
     assert step >= 2 and load_generator(tmp_path / "generator.pt").meta["iteration"] == step

@@ -19,20 +19,29 @@ EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
 
 
 class _ExoPowerTerm(RewardTerm):
+    """A per-side term of the exo power: ``form`` (one of ``FORMS``, the first by default) and
+    ``z_scale`` set the shape; ``_per_side_input`` gives ``P_k / (z_scale k)``."""
+
     in_keys = (keys.EXO_POWER, keys.EXO_GAIN)
     where = "reward.exo_power_term"
+    FORMS: tuple[str, ...] = ()
 
-    def __init__(self, gain_scale_nm: float = 30.0, gain_eps_nm: float = 1e-6) -> None:
+    def __init__(self, form: str | None = None, z_scale: float = 5.0, gain_scale_nm: float = 30.0,
+                 gain_eps_nm: float = 1e-6) -> None:
         super().__init__()
-        check_positive(self.where, gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
+        form = self.FORMS[0] if form is None else form
+        if form not in self.FORMS:
+            raise ConfigError(f"{self.where}.form={form!r} is not allowed; allowed: {', '.join(self.FORMS)}")
+        check_positive(self.where, z_scale=z_scale, gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
+        self.form, self.z_scale = form, float(z_scale)
         self.gain_scale_nm, self.gain_eps_nm = float(gain_scale_nm), float(gain_eps_nm)
 
-    def _gain(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """(power [N,2], unscaled k [N] clamped away from 0, mask of sims with the exo on)."""
+    def _per_side_input(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
+        """(``P_k / (z_scale k)`` [N, 2] with k clamped away from 0, mask [N] of sims with the exo on)."""
         kappa = read(td, keys.EXO_GAIN)
         on = kappa > self.gain_eps_nm
         k = torch.clamp(kappa, min=self.gain_eps_nm) / self.gain_scale_nm
-        return read(td, keys.EXO_POWER), k, on
+        return read(td, keys.EXO_POWER) / (self.z_scale * k.unsqueeze(-1)), on
 
 
 @REWARD_TERMS.register("hei")
@@ -49,16 +58,9 @@ class HEIReward(_ExoPowerTerm):
     where = "reward.hei"
     FORMS = ("multiplicative", "additive")
 
-    def __init__(self, form: str = "multiplicative", z_scale: float = 5.0, gain_scale_nm: float = 30.0,
-                 gain_eps_nm: float = 1e-6) -> None:
-        super().__init__(gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
-        _check_form(self.where, form, self.FORMS)
-        check_positive(self.where, z_scale=z_scale)
-        self.form, self.z_scale = form, float(z_scale)
-
     def forward(self, td: TensorDictBase) -> torch.Tensor:
-        power, k, on = self._gain(td)
-        x = torch.clamp(power, max=0.0) / (self.z_scale * k.unsqueeze(-1))
+        x, on = self._per_side_input(td)
+        x = torch.clamp(x, max=0.0)
         per_side = torch.exp(x) if self.form == "multiplicative" else torch.clamp(1.0 + x, min=0.0)
         r = per_side.mean(dim=-1)
         off = 1.0 if self.form == "multiplicative" else 0.0
@@ -76,25 +78,13 @@ class AssistReward(_ExoPowerTerm):
     where = "reward.assist"
     FORMS = ("exponential", "linear")
 
-    def __init__(self, form: str = "exponential", z_scale: float = 5.0, gain_scale_nm: float = 30.0,
-                 gain_eps_nm: float = 1e-6) -> None:
-        super().__init__(gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
-        _check_form(self.where, form, self.FORMS)
-        check_positive(self.where, z_scale=z_scale)
-        self.form, self.z_scale = form, float(z_scale)
-
     def forward(self, td: TensorDictBase) -> torch.Tensor:
-        power, k, on = self._gain(td)
-        x = torch.clamp(power, min=0.0) / (self.z_scale * k.unsqueeze(-1))
+        x, on = self._per_side_input(td)
+        x = torch.clamp(x, min=0.0)
         # the exponent is capped so that a power spike cannot overflow float32 into inf
         per_side = 0.5 * torch.exp(torch.clamp(x, max=EXP_CAP)) if self.form == "exponential" else x
         r = per_side.mean(dim=-1)
         return torch.where(on, r, torch.zeros_like(r))
-
-
-def _check_form(where: str, form: str, allowed: tuple[str, ...]) -> None:
-    if form not in allowed:
-        raise ConfigError(f"{where}.form={form!r} is not allowed; allowed: {', '.join(allowed)}")
 
 
 @REWARD_TERMS.register("none")
