@@ -4,9 +4,10 @@
 #
 #   --cluster local|slurm|ray   launcher (default: $EXOPLORE_LAUNCHER or local = joblib)
 #   --jobs N                    local: jobs at once (default: $EXOPLORE_N_JOBS or 2); with N > 1
-#                               every job gets torch_threads=1 env.physics_threads=1 (N jobs x
-#                               1 sim thread <= cores)
+#                               every job gets torch_threads=1 env.physics_threads=1 (and
+#                               update_threads=1 for train.py): N jobs x 1 thread <= cores
 #   --cpus N                    slurm/ray: cores per job (default 8) = env.physics_threads
+#                               (= update_threads for train.py)
 #   --quick                     small local variant (experiment=quick, fewer points and seeds)
 #   --seeds 0,1,2               override the script's seeds
 #   --wandb                     logger=wandb (offline) with group=<experiment> job_type=<stage>;
@@ -113,15 +114,18 @@ launcher_overrides() {
             if ((N_JOBS > 1 && ! ONE_JOB)); then
                 echo "torch_threads=1"
                 if sim_app "$app"; then echo "env.physics_threads=1"; fi
+                if [[ "$app" == train.py ]]; then echo "update_threads=1"; fi
             fi
             ;;
         slurm)
             printf '%s\n' "hydra/launcher=slurm" "hydra.launcher.cpus_per_task=$CPUS"
             if sim_app "$app"; then echo "env.physics_threads=$CPUS"; fi
+            if [[ "$app" == train.py ]]; then echo "update_threads=$CPUS"; fi
             ;;
         ray)
             printf '%s\n' "hydra/launcher=ray" "hydra.launcher.ray.remote.num_cpus=$CPUS"
             if sim_app "$app"; then echo "env.physics_threads=$CPUS"; fi
+            if [[ "$app" == train.py ]]; then echo "update_threads=$CPUS"; fi
             ;;
     esac
 }

@@ -134,6 +134,7 @@ def test_dry_run_prints_hydra_commands(script, flags):
                 assert ov["logger"] == "csv"
             if launcher == "slurm":
                 assert ov["env.physics_threads"] == ov["hydra.launcher.cpus_per_task"] == "8"
+                assert cmd[1] != "train.py" or ov["update_threads"] == "8"
     sweep_dirs = [overrides_of(c).get("hydra.sweep.dir") for c in commands]
     assert len(set(sweep_dirs) - {None}) == len([d for d in sweep_dirs if d]), "two stages share a sweep dir"
 
@@ -144,6 +145,7 @@ def test_local_parallel_jobs_get_one_thread_each():
         if cmd[1] in ("train.py", "rollout.py"):
             assert ov["hydra.launcher.n_jobs"] == "4"
             assert ov["torch_threads"] == "1" and ov["env.physics_threads"] == "1"
+            assert cmd[1] != "train.py" or ov["update_threads"] == "1"
     # one job at a time: the apps keep their own thread settings
     for cmd in dry_run("hei_ablation", "--jobs", "1"):
         assert "torch_threads" not in overrides_of(cmd) and "env.physics_threads" not in overrides_of(cmd)
