@@ -99,7 +99,7 @@ def test_thread_counts_default_to_the_cores_of_this_machine(compose, monkeypatch
 
     cfg = validate(compose([]))
     assert cfg.env.physics_threads == cfg.update_threads == "auto"
-    assert cpu_cores() == len(os.sched_getaffinity(0))
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(64)))  # a 64-core allotment
-    assert resolve_threads("auto") == 64 and resolve_threads(3) == 3
+    assert cpu_cores() >= 1
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(64)), raising=False)  # 64 cores
+    assert cpu_cores() == resolve_threads("auto") == 64 and resolve_threads(3) == 3
     assert validate(compose(["env.physics_threads=4", "update_threads=1"])).env.physics_threads == 4
