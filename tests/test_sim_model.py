@@ -237,3 +237,35 @@ def test_bad_inputs_raise_clear_errors():
         build_model({"feet": "round"})
     with pytest.raises(ValueError, match="model.height=1.2"):
         build_model({"height": 1.2})
+
+
+def test_reset_pose_stands_on_the_stance_foot_with_the_swing_foot_clear(exo_human):
+    from exoplore.sim.model import SWING_CLEARANCE_M, lowest_point
+    from exoplore.sim.reference_gait import ReferenceGait
+
+    h = exo_human
+    d = mujoco.MjData(h.model)
+    ref = ReferenceGait(h.pd_names)
+    knee_l = h.model.jnt_qposadr[h.model.joint("knee_angle_l").id]
+
+    def pose(phase):
+        q = h.standing_qpos.copy()
+        q[h.pd_qpos] = ref.pose(np.array([phase]))[0]
+        return q
+
+    def feet(q):  # lowest point of the right and the left foot
+        return [lowest_point(h.model, d, q, h.foot_geoms[h.foot_geom_side == k]) for k in (0, 1)]
+
+    # phase 0.1: right stance, left early swing, whose toe the reference puts below the right foot
+    plain = h.place_on_floor(pose(0.1))
+    right, left = feet(plain)
+    assert left == pytest.approx(0.0, abs=1e-9) and right > 0.02  # the old start: on the swing toe
+    placed = h.place_on_floor(pose(0.1), stance=[True, False])
+    right, left = feet(placed)
+    assert right == pytest.approx(0.0, abs=1e-9)
+    assert left == pytest.approx(SWING_CLEARANCE_M, abs=1e-3)
+    assert placed[knee_l] > plain[knee_l] + 0.05 and placed[2] < plain[2] - 0.02  # knee bent, body lower
+    # double support and a swing foot already clear: nothing but the height changes
+    for phase, stance in ((0.0, [True, True]), (0.4, [True, False])):
+        expected = h.place_on_floor(pose(phase))
+        np.testing.assert_allclose(h.place_on_floor(pose(phase), stance=stance), expected)

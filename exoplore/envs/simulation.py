@@ -381,7 +381,7 @@ class GaitSimulation:
         k = len(ids)
         qpos = np.repeat(self.human.standing_qpos[None], k, axis=0)
         qpos[:, self.pd_qpos] = self.reference.pose(phase0)
-        qpos = self.human.place_on_floor(qpos)
+        qpos = self.human.place_on_floor(qpos, stance=self.expected_stance(np.mod(phase0, 1.0)))
         qvel = np.zeros((k, self.model.nv))
         qvel[:, self.pd_dofs] = self.reference.velocity(phase0, rate)
         coupling = self.human.coupling

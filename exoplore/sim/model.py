@@ -33,6 +33,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+from scipy.optimize import brentq
 
 from exoplore.config import ConfigError, ExoConfig, ModelConfig
 from exoplore.sim.coupling import KneeCoupling
@@ -49,6 +50,7 @@ from exoplore.sim.upper_body import (
 LEG_JOINTS = tuple(f"{j}_{s}" for s in ("r", "l") for j in (
     "hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle", "subtalar_angle",
     "mtp_angle"))
+SWING_CLEARANCE_M = 0.01  # reset poses: the swing foot's lowest point this far above the stance foot's
 ROOT_DOF_NAMES = ("root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz")
 # myolegs' rigid torso subtree (sacrum, lumbar vertebrae, thorax, head, arm attachment)
 _SCENE_DELETE_BODIES = ("sacrum",)
@@ -156,14 +158,49 @@ class HumanModel:
             self._scratch = mujoco.MjData(self.model)
         return self._scratch
 
-    def place_on_floor(self, qpos: np.ndarray) -> np.ndarray:
+    def place_on_floor(self, qpos: np.ndarray, stance: np.ndarray | None = None,
+                       clearance: float = SWING_CLEARANCE_M) -> np.ndarray:
         """Copy of ``qpos`` (N, nq) or (nq,), couplings enforced, root height set so that the
-        lowest point of the foot contact geoms touches the floor (z = 0)."""
+        lowest point of the foot contact geoms touches the floor (z = 0).
+
+        ``stance`` (N, 2) or (2,) bool, (right, left): where exactly one foot is expected on the
+        ground and the other foot reaches lower than it + ``clearance``, the swing knee is
+        flexed until it clears, so the body stands on its stance foot. Why: with the pelvis
+        DoFs at 0 the reference pose puts the early-swing toe up to 6.5 cm below the stance
+        foot; placed by its lowest point the body then started on the swing toe with the
+        stance foot in the air, ~10 cm above its walking height (docs/walking.md sec. 6)."""
         out = self.consistent_qpos(np.atleast_2d(qpos))
         data = self._scratch_data()
-        for row in out:  # resets only: one mj_kinematics per sim
+        stance = None if stance is None else np.broadcast_to(np.asarray(stance, bool), (len(out), 2))
+        for i, row in enumerate(out):  # resets only: a few mj_kinematics per sim
+            if stance is not None and stance[i].sum() == 1:
+                row[:] = self._clear_swing_foot(row, swing=int(np.flatnonzero(~stance[i])[0]),
+                                                clearance=clearance, data=data)
             row[2] -= lowest_point(self.model, data, row, self.foot_geoms)
         return out.reshape(np.shape(qpos))
+
+    def _clear_swing_foot(self, qpos: np.ndarray, swing: int, clearance: float,
+                          data: mujoco.MjData) -> np.ndarray:
+        """``qpos`` with the ``swing`` side's (0 right, 1 left) knee flexed just enough that
+        its foot's lowest point is ``clearance`` above the other foot's (unchanged if it is)."""
+        knee = self.model.jnt_qposadr[self.model.joint(f"knee_angle_{'rl'[swing]}").id]
+        hi = float(self.model.jnt_range[self.model.joint(f"knee_angle_{'rl'[swing]}").id][1])
+        geoms = [self.foot_geoms[self.foot_geom_side == k] for k in (0, 1)]
+
+        def gap(extra: float) -> float:
+            q = qpos.copy()
+            q[knee] = min(q[knee] + extra, hi)
+            q = self.consistent_qpos(q[None])[0]
+            swing_low = lowest_point(self.model, data, q, geoms[swing])
+            return swing_low - lowest_point(self.model, data, q, geoms[1 - swing]) - clearance
+
+        if gap(0.0) >= 0.0:
+            return qpos
+        top = hi - qpos[knee]
+        extra = brentq(gap, 0.0, top, xtol=1e-4) if gap(top) > 0 else top
+        out = qpos.copy()
+        out[knee] = min(out[knee] + extra, hi)
+        return self.consistent_qpos(out[None])[0]
 
 
 def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, geoms: np.ndarray) -> float:
