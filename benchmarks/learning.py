@@ -93,8 +93,18 @@ def rows_from_run(run_dir: Path) -> list[dict]:
 
 
 def first_reaching(rows: list[dict], unassisted: bool) -> dict | None:
+    """The first row with a mean episode length >= TARGET_S; ``unassisted``: the first such row
+    after the assist is off *and* the length has dropped below TARGET_S since (it counts each
+    sim's last finished or running episode, so the rows right after the switch-off still show
+    episodes that began with the assist on)."""
+    armed = not unassisted
     for r in rows:
-        if r["ep_len_s"] >= TARGET_S and (not unassisted or not r["assist"] > 0):
+        if unassisted:
+            if r["assist"] > 0:
+                armed = False
+                continue
+            armed = armed or r["ep_len_s"] < TARGET_S
+        if armed and r["ep_len_s"] >= TARGET_S:
             return r
     return None
 
