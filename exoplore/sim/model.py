@@ -183,24 +183,24 @@ class HumanModel:
                           data: mujoco.MjData) -> np.ndarray:
         """``qpos`` with the ``swing`` side's (0 right, 1 left) knee flexed just enough that
         its foot's lowest point is ``clearance`` above the other foot's (unchanged if it is)."""
-        knee = self.model.jnt_qposadr[self.model.joint(f"knee_angle_{'rl'[swing]}").id]
-        hi = float(self.model.jnt_range[self.model.joint(f"knee_angle_{'rl'[swing]}").id][1])
+        joint = self.model.joint(f"knee_angle_{'rl'[swing]}").id
+        knee = self.model.jnt_qposadr[joint]
+        top = float(self.model.jnt_range[joint, 1]) - qpos[knee]  # most extra flexion the range allows
         geoms = [self.foot_geoms[self.foot_geom_side == k] for k in (0, 1)]
 
-        def gap(extra: float) -> float:
+        def flexed(extra: float) -> np.ndarray:
             q = qpos.copy()
-            q[knee] = min(q[knee] + extra, hi)
-            q = self.consistent_qpos(q[None])[0]
+            q[knee] += extra
+            return self.consistent_qpos(q[None])[0]
+
+        def gap(extra: float) -> float:
+            q = flexed(extra)
             swing_low = lowest_point(self.model, data, q, geoms[swing])
             return swing_low - lowest_point(self.model, data, q, geoms[1 - swing]) - clearance
 
         if gap(0.0) >= 0.0:
             return qpos
-        top = hi - qpos[knee]
-        extra = brentq(gap, 0.0, top, xtol=1e-4) if gap(top) > 0 else top
-        out = qpos.copy()
-        out[knee] = min(out[knee] + extra, hi)
-        return self.consistent_qpos(out[None])[0]
+        return flexed(brentq(gap, 0.0, top, xtol=1e-4) if gap(top) > 0 else top)
 
 
 def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, geoms: np.ndarray) -> float:
