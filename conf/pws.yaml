@@ -21,6 +21,7 @@ generator: null
 select: null
 recompute: false             # select mode: also redo jobs that already have a pws.json
 config_from_generator: true
+groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
 write_beside_generator: false
 grid:
   stride_ratio: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3]       # override with a list: 'grid.stride_ratio=[0.8,1.0]'

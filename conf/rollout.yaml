@@ -20,6 +20,7 @@ defaults:
 
 generator: models/healthy_noexo/generator.pt  # an exported generator (a training run's generator.pt)
 config_from_generator: true
+groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
 stride: 1.0                  # stride ratio (x 1.34 m); step length = 0.67 m x ratio
 cadence: 1.0                 # cadence ratio (x 1/1.1 s); step frequency = 1.82 steps/s x ratio
 kappa: 0.0                   # exo gain (N m)

@@ -22,6 +22,7 @@ defaults:
 
 generator: ???               # path of an exported generator (a training run's generator.pt)
 config_from_generator: true
+groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
 n_samples: 5000              # paper: 5k-100k (impl: 100,000)
 method: lhs                  # lhs (paper) | grid (n_samples must be k^d)
 seed: 42                     # design seed (impl: 42); also seeds the env

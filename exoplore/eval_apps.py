@@ -21,7 +21,9 @@ extrapolation go into summary.json / pws.json.
 Simulation groups: with ``config_from_generator`` (default) the env/model/exo/reward/mee/
 pathology/mcn groups come from the config the trainer stored in the generator
 (``meta["config"]``), so the rollout matches training; ``env.num_envs`` and
-``env.physics_threads`` always come from this app's config (they are machine settings).
+``env.physics_threads`` always come from this app's config (they are machine settings), and so
+do the groups listed in ``groups_from_app`` (``mee``, ``reward``: what is measured, not what the
+policy sees).
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from exoplore.config import ConfigError, check
-from exoplore.eval_config import validate_eval  # also stores rollout_schema, pws_schema
+from exoplore.eval_config import SIM_GROUPS, validate_eval  # also stores rollout_schema, pws_schema
+from exoplore.mee.base import cot_unit
 from exoplore.rollout.runner import (
     SAMPLE_KEYS,
     RolloutOptions,
@@ -52,7 +55,6 @@ from exoplore.tables import write_rows
 log = logging.getLogger(__name__)
 
 GENERATOR_FILE = "generator.pt"  # what exoplore.learn.trainer exports into its run dir
-SIM_GROUPS = ("env", "model", "exo", "reward", "mee", "pathology", "mcn")
 MACHINE_ENV_KEYS = ("num_envs", "physics_threads")
 
 
@@ -64,7 +66,7 @@ def simulation_config(cfg: DictConfig, generator) -> DictConfig:
     if cfg.get("config_from_generator", True) and stored:
         trained = OmegaConf.create(stored) if isinstance(stored, str) else OmegaConf.create(dict(stored))
         for group in SIM_GROUPS:
-            if group in trained:
+            if group in trained and group not in cfg.get("groups_from_app", ()):
                 sim[group] = OmegaConf.to_container(trained[group], resolve=True)
         for key in MACHINE_ENV_KEYS:
             sim.env[key] = cfg.env[key]
@@ -89,22 +91,52 @@ def _samples(cfg: DictConfig) -> list[dict]:
              "severity": cfg.severity}]
 
 
-def write_cycle_figures(result: RolloutResult, i: int, out_dir: Path) -> dict[str, Path]:
-    """Joint-angle curves (deg) and the activation heat map over the kept cycles of sample ``i``."""
+VALIDATED_JOINTS = ("hip_flexion", "knee_angle", "ankle_angle")  # the paper's validation (R 0.89-0.97)
+
+
+def validation_rows(sim: dict[str, np.ndarray], reference) -> list[dict]:
+    """NRMSE / Pearson R / NDTW of the mean simulated cycle against the reference, per joint of
+    :data:`VALIDATED_JOINTS` (both sides); angles in rad."""
+    from exoplore.analysis.metrics import compare
+
+    rows = []
+    for joint in VALIDATED_JOINTS:
+        for side in ("r", "l"):
+            name = f"{joint}_{side}"
+            if name in sim and name in reference.mean:
+                mean = np.atleast_2d(sim[name]).mean(axis=0)
+                rows.append({"joint": name, **compare(mean, reference.mean[name])})
+    return rows
+
+
+def write_cycle_figures(result: RolloutResult, i: int, out_dir: Path) -> tuple[dict[str, Path], list[dict]]:
+    """Joint-angle curves (deg) against the built-in human reference with their NRMSE / R / NDTW
+    (``validation_<i>.csv``), the vertical GRF and the activation heat map over the kept cycles;
+    returns the files and the validation rows."""
     from exoplore.analysis.figures import plot_activation_heatmap, plot_cycle_curves
+    from exoplore.analysis.references import builtin_cycle_reference
     from exoplore.rollout.cycles import cycle_profiles
 
     traj = result.trajectories[i]
-    prof = cycle_profiles(traj, result.options.cycle_options())
+    options = result.options.cycle_options()
+    prof = cycle_profiles(traj, options)
     files = {}
     joints = prof.curves["joint_angles"]
     sim = {name: joints[..., k] for k, name in enumerate(traj.joint_names)}
+    reference = builtin_cycle_reference(traj.joint_names, options.n_points)
     leg = [n for n in traj.joint_names if n.endswith("_r") and not n.startswith(("arm", "elbow"))]
-    files["kinematics"] = plot_cycle_curves(sim, out_dir / f"kinematics_{i}.png", variables=leg or None,
-                                            ylabel="angle (deg)", scale=180.0 / np.pi)["png"]
+    files["kinematics"] = plot_cycle_curves(sim, out_dir / f"kinematics_{i}.png", reference=reference,
+                                            variables=leg or None, ylabel="angle (deg)",
+                                            scale=180.0 / np.pi)["png"]
+    rows = validation_rows(sim, reference)
+    files["validation"] = write_rows(out_dir / f"validation_{i}.csv", rows)
+    if "grf" in prof.curves:  # [C, n, 3, 2] body weights; the vertical axis of both feet
+        grf = prof.curves["grf"]
+        vertical = {"vertical GRF right": grf[..., 2, 0], "vertical GRF left": grf[..., 2, 1]}
+        files["grf"] = plot_cycle_curves(vertical, out_dir / f"grf_{i}.png", ylabel="body weights")["png"]
     files["activations"] = plot_activation_heatmap(prof.curves["activations"], traj.muscle_names,
                                                    out_dir / f"activations_{i}.png")["png"]
-    return files
+    return files, rows
 
 
 @dataclass
@@ -176,12 +208,13 @@ def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
         save_trajectory(traj, out / "trajectories" / f"sample_{i}")
     write_rows(out / "measures.csv", measures_rows(result))
     summary = {**summarize(result.measures), "generator": str(cfg.generator),
-               "warnings": plan.warnings[str(cfg.generator)], "files": {}}
+               "warnings": plan.warnings[str(cfg.generator)], "files": {}, "validation": {}}
     if cfg.figures:
         for i, m in enumerate(result.measures):
             if m.valid:
-                files = write_cycle_figures(result, i, out)
+                files, rows = write_cycle_figures(result, i, out)
                 summary["files"][f"sample_{i}"] = {k: str(p) for k, p in files.items()}
+                summary["validation"][f"sample_{i}"] = rows
     if video.enabled:
         from exoplore.analysis.video import render_rollout
 
@@ -231,6 +264,24 @@ def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
     return [*axes, *exo]
 
 
+def write_speed_measures(result: RolloutResult, png: Path, bin_width: float | None,
+                         show_cot_human: bool = True) -> Path:
+    """CoT, step length and cadence against the *measured* speed of every valid grid point, and of
+    the lowest-CoT point per speed bin (the gait the CoT would choose), with the human references
+    (Ralston's CoT only where the CoT is in joules; Whittington & Thelen's three points)."""
+    from exoplore.analysis.figures import plot_speed_measures
+    from exoplore.analysis.pws import lower_envelope_index
+    from exoplore.rollout.cycles import measure_columns
+
+    cols = measure_columns(result.measures)
+    keys = ("speed", "cot_per_kg", "step_length", "cadence_hz")
+    grid = {k: np.asarray(cols[k], dtype=float) for k in keys}
+    best = lower_envelope_index(grid["speed"], grid["cot_per_kg"], bin_width)
+    conditions = {"grid points": grid, "lowest CoT per speed bin": {k: v[best] for k, v in grid.items()}}
+    files = plot_speed_measures(conditions, png, variables=keys[1:] if show_cot_human else keys[2:])
+    return files["png"]
+
+
 class PWSFailed(RuntimeError):
     """No grid point gave a valid rollout, so there is no PWS."""
 
@@ -264,16 +315,20 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
                         f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}")
     L, f = np.where(np.isfinite(cot), L, 1.0), np.where(np.isfinite(cot), f, 1.0)  # failed: ignored by CoT
     pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
+    mee = OmegaConf.to_container(simulation_config(cfg, generator).get("mee"), resolve=True)
+    unit = cot_unit(mee["name"])
     meta = {"generator": str(generator_path), "speed_from": cfg.speed_from, "kappa": float(cfg.kappa),
             "delay": float(cfg.delay), "counts": counts, "rollout": OmegaConf.to_container(cfg.rollout),
-            "mee": OmegaConf.to_container(simulation_config(cfg, generator).get("mee"), resolve=True),
-            "warnings": list(warnings or [])}
-    write_pws_json(out, pws, meta=meta)
+            "mee": mee, "warnings": list(warnings or [])}
+    write_pws_json(out, pws, cot_unit=unit, meta=meta)
     if cfg.figures:
         from exoplore.analysis.figures import plot_pws_curves
 
-        plot_pws_curves({"simulation": pws}, out / "pws_curve.png")
-    log.info("PWS %.3f m/s (CoT %.3f J/kg/m) from %d valid of %d points -> %s", pws.pws, pws.cot_min,
+        # the human curve only where the CoT is in joules
+        plot_pws_curves({"simulation": pws}, out / "pws_curve.png", show_human=unit == "J/kg/m",
+                        ylabel=f"CoT ({unit})")
+        write_speed_measures(result, out / "speed_measures.png", cfg.bin_width, show_cot_human=unit == "J/kg/m")
+    log.info("PWS %.3f m/s (CoT %.3f %s) from %d valid of %d points -> %s", pws.pws, pws.cot_min, unit,
              int(np.isfinite(cot).sum()), cot.size, out)
     return pws
 

@@ -21,6 +21,10 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from exoplore.config import TrainConfig, check
 
 PWS_HUMAN = 1.25  # m/s, REFERENCE sec. 13 (the Alg. 1 target v_real)
+SIM_GROUPS = ("env", "model", "exo", "reward", "mee", "pathology", "mcn")  # describe the simulation
+# Groups that may be taken from the app instead of the generator: they change what is measured
+# (the metabolic model of the CoT, the logged reward), never what the policy sees.
+APP_GROUPS = ("mee", "reward")
 
 
 @dataclass
@@ -81,11 +85,26 @@ class VideoConfig:
 
 
 @dataclass
-class RolloutAppConfig(TrainConfig):
+class GeneratorSimConfig(TrainConfig):
+    """The simulation of an app that rolls a generator out: the generator's stored groups
+    (``config_from_generator``), except those named in ``groups_from_app``, e.g.
+    ``groups_from_app=[mee] mee=umberger2010`` measures the CoT in joules with another model."""
+
+    config_from_generator: bool = True  # simulate with the groups stored in the generator
+    groups_from_app: list[str] = field(default_factory=list)  # of APP_GROUPS
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        bad = [g for g in self.groups_from_app if g not in APP_GROUPS]
+        check(not bad, "groups_from_app", list(self.groups_from_app),
+              f"a list of {', '.join(APP_GROUPS)} (the others change what the policy sees)")
+
+
+@dataclass
+class RolloutAppConfig(GeneratorSimConfig):
     """Root of ``conf/rollout.yaml``: roll a generator out on one or several gait samples."""
 
     generator: str = MISSING  # path of an exported generator (a training run's generator.pt)
-    config_from_generator: bool = True  # simulate with the groups stored in the generator
     stride: float = 1.0  # stride ratio (x 1.34 m)
     cadence: float = 1.0  # cadence ratio (x 1/1.1 s)
     kappa: float = 0.0  # exo gain (N m)
@@ -113,13 +132,12 @@ class PWSGridConfig:
 
 
 @dataclass
-class PWSAppConfig(TrainConfig):
+class PWSAppConfig(GeneratorSimConfig):
     """Root of ``conf/pws.yaml``: evalPWS (Alg. 2) of one generator, or Alg. 1 over a multirun."""
 
     generator: str | None = None  # exported generator to evaluate
     select: str | None = None  # a training multirun dir: evalPWS per job, then pick (alpha, beta)
     recompute: bool = False  # select mode: redo jobs that already have a pws.json
-    config_from_generator: bool = True
     write_beside_generator: bool = False  # also write pws.json next to the generator
     grid: PWSGridConfig = field(default_factory=PWSGridConfig)
     kappa: float = 0.0  # Alg. 2 runs without assistance

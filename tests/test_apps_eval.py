@@ -20,6 +20,7 @@ from exoplore.eval_apps import run_pws, write_cycle_figures
 from exoplore.rollout.cycles import CycleOptions, gait_measures
 from exoplore.rollout.runner import RolloutOptions, RolloutResult, commanded_gait, normalize_samples
 from exoplore.rollout.trajectory import Trajectory, load_trajectory
+from exoplore.sim.reference_gait import ReferenceGait
 
 torch.set_num_threads(1)
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,10 +144,42 @@ def test_cycle_figures_of_a_valid_rollout(tmp_path):
     opts = RolloutOptions(skip_time=0.0, skip_cycles=0, n_cycles=3)
     res = RolloutResult(samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())],
                         options=opts)
-    files = write_cycle_figures(res, 0, tmp_path)
+    files, _ = write_cycle_figures(res, 0, tmp_path)
     header = next(csv.reader((tmp_path / "kinematics_0.csv").open()))
-    assert header == ["phase", "hip_flexion_r_sim_mean", "hip_flexion_r_sim_sd", "knee_angle_r_sim_mean",
-                      "knee_angle_r_sim_sd"]  # right-leg joints, in degrees
+    assert header == ["phase", "hip_flexion_r_sim_mean", "hip_flexion_r_sim_sd", "hip_flexion_r_ref_mean",
+                      "hip_flexion_r_ref_sd", "knee_angle_r_sim_mean", "knee_angle_r_sim_sd",
+                      "knee_angle_r_ref_mean", "knee_angle_r_ref_sd"]  # right-leg joints, in degrees
     rows = np.loadtxt(tmp_path / "kinematics_0.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(rows[:, 1], np.degrees(np.sin(2 * np.pi * rows[:, 0] / 100)), atol=0.2)
+    # the human band is the reference gait itself: +28.2 deg hip flexion at right heel strike
+    assert rows[0, 3] == pytest.approx(28.2, abs=0.1)
     assert files["activations"].stat().st_size > 0
+
+
+def test_validation_against_the_human_reference(tmp_path):
+    """A rollout that walks exactly the reference gait scores R = 1, NRMSE = NDTW = 0; a constant
+    5 deg offset on the knee gives NRMSE = offset / range of the reference and still R = 1."""
+    cycle, dt = 1.1, 0.002
+    t = np.arange(0.0, 4 * cycle + 1e-9, dt)
+    names = ["hip_flexion_r", "knee_angle_r", "ankle_angle_r"]
+    pose = ReferenceGait(names).pose(t / cycle)
+    offset = np.radians(5.0)
+    pose[:, 1] += offset
+    traj = Trajectory(time=t, pelvis_x=1.22 * t, metabolic_power=np.full(t.size, 300.0), body_mass=70.0,
+                      heel_strikes=np.round(np.arange(4) * cycle / dt).astype(int), joint_angles=pose,
+                      joint_names=names, activations=np.full((t.size, 2), 0.1), muscle_names=["a", "b"])
+    opts = RolloutOptions(skip_time=0.0, skip_cycles=0, n_cycles=3)
+    res = RolloutResult(samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())],
+                        options=opts)
+    files, rows = write_cycle_figures(res, 0, tmp_path)
+    by_joint = {r["joint"]: r for r in rows}
+    assert list(by_joint) == names
+    for joint in ("hip_flexion_r", "ankle_angle_r"):
+        assert by_joint[joint]["r"] == pytest.approx(1.0, abs=1e-4)
+        assert by_joint[joint]["nrmse"] == pytest.approx(0.0, abs=2e-3)
+        assert by_joint[joint]["ndtw"] == pytest.approx(0.0, abs=2e-3)
+    knee = ReferenceGait(["knee_angle_r"]).pose(np.linspace(0, 1, 101))[:, 0]
+    assert by_joint["knee_angle_r"]["r"] == pytest.approx(1.0, abs=1e-4)
+    assert by_joint["knee_angle_r"]["nrmse"] == pytest.approx(offset / np.ptp(knee), rel=0.02)
+    written = list(csv.DictReader(files["validation"].open()))
+    assert [r["joint"] for r in written] == names

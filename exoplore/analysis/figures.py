@@ -117,7 +117,7 @@ def plot_speed_measures(conditions: Mapping[str, Mapping[str, Sequence[float]]],
 
 
 def plot_pws_curves(results: Mapping[str, object], png: str | os.PathLike,
-                    show_human: bool = True) -> dict[str, Path]:
+                    show_human: bool = True, ylabel: str = "CoT") -> dict[str, Path]:
     """Speed-CoT curves of several evalPWS results (:class:`~exoplore.analysis.pws.PWSResult`), PWS marked."""
     if not results:
         raise ValueError("plot_pws_curves needs at least one result")
@@ -138,7 +138,7 @@ def plot_pws_curves(results: Mapping[str, object], png: str | os.PathLike,
                  for a, b in zip(grid, ralston_cot(grid), strict=True)]
         rows.append(["human PWS", "pws", PWS_HUMAN, float("nan")])
     ax.set_xlabel("walking speed (m/s)")
-    ax.set_ylabel("CoT")
+    ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     return _save(fig, png_p, csv_p, ["series", "variable", "speed", "value"], rows)

@@ -70,20 +70,25 @@ class PWSResult:
         return self.step_lengths * self.step_frequencies
 
 
-def lower_envelope(speed: np.ndarray, cot: np.ndarray,
-                   bin_width: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest-CoT point per speed bin (bins of ``bin_width`` from 0), sorted by speed."""
+def lower_envelope_index(speed: np.ndarray, cot: np.ndarray, bin_width: float | None) -> np.ndarray:
+    """Indices of the lowest-CoT point per speed bin (bins of ``bin_width`` from 0), by speed."""
     speed, cot = np.asarray(speed, float), np.asarray(cot, float)
     if bin_width is None:
-        order = np.argsort(speed, kind="stable")
-        return speed[order], cot[order]
+        return np.argsort(speed, kind="stable")
     if not bin_width > 0:
         raise ValueError(f"bin_width={bin_width!r} must be > 0 m/s or None")
     bins = np.floor(speed / bin_width).astype(np.int64)
     order = np.lexsort((cot, bins))  # by bin, then CoT
     first = order[np.r_[True, bins[order][1:] != bins[order][:-1]]]
-    first = first[np.argsort(speed[first], kind="stable")]
-    return speed[first], cot[first]
+    return first[np.argsort(speed[first], kind="stable")]
+
+
+def lower_envelope(speed: np.ndarray, cot: np.ndarray,
+                   bin_width: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest-CoT point per speed bin (bins of ``bin_width`` from 0), sorted by speed."""
+    speed, cot = np.asarray(speed, float), np.asarray(cot, float)
+    idx = lower_envelope_index(speed, cot, bin_width)
+    return speed[idx], cot[idx]
 
 
 def _fit_minimum(v: np.ndarray, c: np.ndarray, method: str) -> tuple[float, float, dict]:

@@ -15,6 +15,10 @@ Built-in references (REFERENCE sec. 13)
 * Step length and cadence (steps/s) vs speed, Whittington & Thelen (2009), J. Biomech. Eng.
   131: 1.06, 1.35, 1.59 m/s -> 0.66 m / 1.62 Hz, 0.74 m / 1.83 Hz, 0.81 m / 1.96 Hz
   (length x cadence reproduces the speed to 1%).
+* Joint-angle profiles over the gait cycle (:func:`builtin_cycle_reference`): the model's own
+  reference gait (:mod:`exoplore.sim.reference_gait`, Fourier fits of the normative walking
+  kinematics published with MyoAssist, REFERENCE sec. 12), phase 0 = right heel strike, no sd
+  band (the fit gives a mean only).
 * Metabolic reduction with hip exoskeletons: GEMS -13.5% in level walking (Seo et al. 2017);
   human-in-the-loop optimisation -17% to -24% after 20-60 min of walking (as summarised in
   REFERENCE sec. 13).
@@ -130,6 +134,22 @@ def builtin_speed_reference() -> SpeedReference:
                                   "cadence_hz": wt["cadence_hz"].copy(),
                                   "cot_per_kg": ralston_cot(wt["speed"])},
                           source=f"{WHITTINGTON_THELEN_SOURCE}; CoT: {RALSTON_SOURCE}")
+
+
+CYCLE_REFERENCE_SOURCE = "MyoAssist normative walking kinematics (Fourier fit, REFERENCE sec. 12)"
+
+
+def builtin_cycle_reference(joint_names, n_points: int = 101) -> CycleReference:
+    """The reference gait's joint angles (rad) over 0..100 % of the cycle for the named DoFs
+    it drives (hip/knee/ankle flexion, lumbar, arms); others are left out, not reported as 0."""
+    from exoplore.sim.reference_gait import ReferenceGait
+
+    gait = ReferenceGait(joint_names)
+    phase = np.linspace(0.0, 1.0, n_points)
+    pose = gait.pose(phase)
+    driven = set(gait.driven_joints)
+    mean = {name: pose[:, i] for i, name in enumerate(gait.joint_names) if name in driven}
+    return CycleReference(phase=100.0 * phase, mean=mean, sd={}, n_cycles=1, source=CYCLE_REFERENCE_SOURCE)
 
 
 def _read_table(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:

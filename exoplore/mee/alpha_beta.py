@@ -13,6 +13,7 @@ from exoplore.mee.table import MuscleTable
 @METABOLIC_MODELS.register("alpha_beta")
 class AlphaBetaMEE(MetabolicModel):
     in_keys = (ACTIVATION,)
+    physical = False  # not joules: only the shape of a CoT curve means something
 
     def __init__(self, muscles: MuscleTable, alpha: float = 1.5, beta: float = 1.0) -> None:
         super().__init__(muscles)

@@ -35,6 +35,7 @@ class MetabolicModel(torch.nn.Module):
     """Base: holds the muscle table as buffers; subclasses implement ``per_muscle``."""
 
     in_keys: tuple[str, ...] = ()
+    physical: bool = True  # the rate is in W (so a CoT per kg is in J/kg/m); False: the model's own units
 
     def __init__(self, muscles: MuscleTable) -> None:
         super().__init__()
@@ -68,6 +69,11 @@ def active_force_length(l_norm: torch.Tensor, lmin: torch.Tensor, lmax: torch.Te
     out = torch.where(l_norm <= a, rising,
                       torch.where(l_norm <= 1.0, top_low, torch.where(l_norm <= b, top_high, falling)))
     return torch.where((l_norm < lmin) | (l_norm > lmax), torch.zeros_like(out), out)
+
+
+def cot_unit(name: str) -> str:
+    """The unit of a CoT per kg from the registered model ``name``."""
+    return "J/kg/m" if METABOLIC_MODELS.get(name).physical else f"{name} units/kg/m"
 
 
 def check_nonneg(where: str, **values: float) -> None:

@@ -13,6 +13,7 @@ from exoplore.mee.table import MuscleTable
 @METABOLIC_MODELS.register("sum_squared")
 class SumSquaredMEE(MetabolicModel):
     in_keys = (ACTIVATION,)
+    physical = False  # not joules: only the shape of a CoT curve means something
 
     def __init__(self, muscles: MuscleTable, mass_weighted: bool = False) -> None:
         super().__init__(muscles)

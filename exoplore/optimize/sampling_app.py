@@ -42,8 +42,8 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 from exoplore.atomic import atomic_write
-from exoplore.config import ConfigError, TrainConfig, check
-from exoplore.eval_config import RolloutOptionsConfig
+from exoplore.config import ConfigError, check
+from exoplore.eval_config import GeneratorSimConfig, RolloutOptionsConfig
 from exoplore.optimize.dataset import (
     CoTShardWriter,
     DatasetSpec,
@@ -68,11 +68,10 @@ SPEED_COLUMNS = ("commanded", "measured")
 
 
 @dataclass
-class SampleAppConfig(TrainConfig):
+class SampleAppConfig(GeneratorSimConfig):
     """Root of ``conf/sample.yaml`` (the training groups describe the simulation, as in rollout.py)."""
 
     generator: str = MISSING  # exported generator (a training run's generator.pt)
-    config_from_generator: bool = True  # simulate with the groups stored in the generator
     n_samples: int = 5000
     method: str = "lhs"  # lhs (paper) | grid (k^d samples)
     seed: int = 42  # design seed (paper impl: 42); also the env seed

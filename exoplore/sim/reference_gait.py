@@ -145,6 +145,12 @@ class ReferenceGait:
         self._knee = [i for i, _ in knees]
         self._knee_shift = np.array([shift for _, shift in knees])
 
+    @property
+    def driven_joints(self) -> list[str]:
+        """The DoFs the reference moves or holds away from 0 (the rest are held at 0)."""
+        driven = {i for i, *_ in self._entries} | set(np.flatnonzero(self._constant).tolist())
+        return [n for i, n in enumerate(self.joint_names) if i in driven]
+
     def pose(self, phase: np.ndarray) -> np.ndarray:
         phase = np.atleast_1d(np.asarray(phase, dtype=float))
         out = np.broadcast_to(self._constant, (*phase.shape, len(self.joint_names))).copy()
