@@ -37,6 +37,8 @@ def main() -> dict:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--generator", type=Path, default=REPO / "models" / "healthy_noexo" / "generator.pt")
     parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--phases", type=float, nargs="+", default=list(PHASES),
+                        help="start phases at the reference gait (default: the acceptance's five)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     gen = load_generator(args.generator)
@@ -44,7 +46,7 @@ def main() -> dict:
     cfg.exo.enabled = False
     cfg.pathology = "healthy"
     cfg.env.physics_threads = 1
-    cases = [("phase", 1.0, 1.0, p) for p in PHASES] + [("grid", s, c, 0.0) for s, c in GRID]
+    cases = [("phase", 1.0, 1.0, p) for p in args.phases] + [("grid", s, c, 0.0) for s, c in GRID]
     n = len(cases)
     env = build_eval_env(gen, cfg, batch=n, horizon_s=args.seconds + 1.0, seed=0)
     env.set_params(stride=np.array([c[1] for c in cases]), cadence=np.array([c[2] for c in cases]),
@@ -84,7 +86,8 @@ def main() -> dict:
                "phases_up_mean_s": round(float(np.mean([r["up_s"] for r in phase])), 2),
                "grid_walking": int(sum(r["walked"] for r in grid)),
                "grid_up_mean_s": round(float(np.mean([r["up_s"] for r in grid])), 2),
-               "accepted": bool(all(phase_ok) and sum(r["walked"] for r in grid) >= 7),
+               "accepted": bool(sorted(args.phases) == sorted(PHASES) and all(phase_ok)
+                                and sum(r["walked"] for r in grid) >= 7),
                "wall_s": round(time.perf_counter() - start, 1)}
     print(json.dumps(summary))
     return summary

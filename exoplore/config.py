@@ -72,6 +72,28 @@ def check_seed(key: str, value: Any) -> None:
 
 
 @dataclass
+class Phase0SamplerConfig:
+    """How episodes pick their start phase: ``uniform`` over [0, 1) (the paper), or ``adaptive``:
+    more starts in the phase bins whose episodes end early (the severity sampler's rule,
+    exoplore/pathology/sampler.py), so the policy practises the starts it falls from."""
+
+    sampling: str = "uniform"
+    bins: int = 10
+    temperature: float = 1.0
+    uniform_mix: float = 0.2  # floor: every bin keeps at least uniform_mix / bins
+    ema: float = 0.1
+
+    def __post_init__(self) -> None:
+        check(self.sampling in ("uniform", "adaptive"), "env.phase0_sampler.sampling", self.sampling,
+              "'uniform' or 'adaptive'")
+        check(isinstance(self.bins, int) and self.bins >= 1, "env.phase0_sampler.bins", self.bins,
+              "an integer >= 1")
+        check(self.temperature > 0, "env.phase0_sampler.temperature", self.temperature, "> 0")
+        check(0.0 <= self.uniform_mix <= 1.0, "env.phase0_sampler.uniform_mix", self.uniform_mix, "[0, 1]")
+        check(0.0 < self.ema <= 1.0, "env.phase0_sampler.ema", self.ema, "(0, 1]")
+
+
+@dataclass
 class EnvConfig:
     """Batched gait environment: rates, horizon, gait-parameter ranges (REFERENCE sec. 3)."""
 
@@ -91,6 +113,7 @@ class EnvConfig:
     actuation: str = "muscles"
     # walk: the reference gait (the paper); stand: hold the standing pose at speed 0 (diagnosis)
     task: str = "walk"
+    phase0_sampler: Phase0SamplerConfig = field(default_factory=Phase0SamplerConfig)
 
     def __post_init__(self) -> None:
         check(self.num_envs >= 1, "env.num_envs", self.num_envs, "an integer >= 1")

@@ -76,22 +76,25 @@ class SeverityStubEnv(PointMassGaitEnv):
     """The stand-in env with a pathology: every episode draws its severity in [0, 1] from
     ``sim.params.severity_sampler`` (where the real env keeps it), reports it in
     ``("info", "severity")`` and terminates after ``length_of(severity)`` steps; ``finished``
-    records the true (severity, length) of each episode that ended."""
+    records the true (severity, length) of each episode that ended. ``sampler_name`` / ``key``
+    make it the start-phase stand-in (``phase0_sampler`` / ``phase0``)."""
 
-    def __init__(self, sampler: SeveritySampler, **kwargs) -> None:
+    def __init__(self, sampler: SeveritySampler, sampler_name: str = "severity_sampler", key: str = "severity",
+                 **kwargs) -> None:
         super().__init__(**kwargs)
-        self.sim = SimpleNamespace(params=SimpleNamespace(severity_sampler=sampler))
+        self.sampler, self.key = sampler, key
+        self.sim = SimpleNamespace(params=SimpleNamespace(**{sampler_name: sampler}))
         self.severity = torch.zeros(self.num_envs)
-        self.observation_spec["info", "severity"] = Unbounded(self.batch_size)
+        self.observation_spec["info", key] = Unbounded(self.batch_size)
         self.finished: list[tuple[torch.Tensor, torch.Tensor]] = []
 
     def _reset(self, tensordict=None, **kwargs):
         mask = torch.ones(self.num_envs, dtype=torch.bool)
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict["_reset"].reshape(self.num_envs)
-        self.severity[mask] = self.sim.params.severity_sampler.sample(int(mask.sum())).float()
+        self.severity[mask] = self.sampler.sample(int(mask.sum())).float()
         out = super()._reset(tensordict, **kwargs)
-        out["info", "severity"] = self.severity.clone()
+        out["info", self.key] = self.severity.clone()
         return out
 
     def _step(self, tensordict):
@@ -102,12 +105,12 @@ class SeverityStubEnv(PointMassGaitEnv):
         truncated = out["truncated"].squeeze(-1) & ~ended
         out.update({"terminated": ended.unsqueeze(-1), "truncated": truncated.unsqueeze(-1),
                     "done": (ended | truncated).unsqueeze(-1)})
-        out["info", "severity"] = self.severity.clone()
+        out["info", self.key] = self.severity.clone()
         return out
 
 
-def make_trainer(cfg, run_dir, mode: str = "adaptive", seed: int = 0) -> Trainer:
-    env = SeverityStubEnv(make_sampler(mode, seed), num_envs=int(cfg.env.num_envs),
+def make_trainer(cfg, run_dir, mode: str = "adaptive", seed: int = 0, **stub) -> Trainer:
+    env = SeverityStubEnv(make_sampler(mode, seed), **stub, num_envs=int(cfg.env.num_envs),
                           control_hz=int(cfg.env.control_hz), horizon_s=float(cfg.env.horizon_s),
                           drift_limit=float("inf"), mcn_hidden=tuple(cfg.mcn.hidden), seed=int(cfg.seed))
     return Trainer(cfg, env, run_dir, progress=False)

@@ -11,3 +11,11 @@ action_scale: 0.04
 phase_scale: 0.001
 # Curriculum (impl): gait parameters widen from the range means to uniform over these iterations.
 gait_spread_iters: [500, 2000]
+# Start phase of each episode: uniform over [0, 1) (paper), or adaptive: more starts in the phase
+# bins whose episodes end early (the pathology severity sampler's rule; exoplore/config.py).
+phase0_sampler:
+  sampling: uniform
+  bins: 10
+  temperature: 1.0
+  uniform_mix: 0.2
+  ema: 0.1

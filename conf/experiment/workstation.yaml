@@ -19,7 +19,11 @@
 # - smaller, more frequent PPO batches with more epochs and a higher learning rate;
 # - less exploration noise (log-std 0.2 on the legs, the successor code's start value);
 # - 20 s episodes (the acceptance horizon) and an earlier widening of the gait parameters;
-# - 3x256 PoseNet/critic (faster updates on 2 cores).
+# - 3x256 PoseNet/critic (faster updates on 2 cores);
+# - adaptive start phases (from iteration 1680): more episodes start in the phase bins whose
+#   episodes end early. Unassisted, the walker fell within 0.9 s from every start in early swing
+#   (phases 0.1-0.2 and 0.6-0.7: a reference pose the policy never meets while walking, as it
+#   walks ~0.1 cycle behind the reference) while it walked 20 s from the others.
 defaults:
   - override /assist: root_spring
   - override /exo: none
@@ -30,6 +34,8 @@ env:
   num_envs: 64
   horizon_s: 20.0
   gait_spread_iters: [100, 500]
+  phase0_sampler:
+    sampling: adaptive
 assist:
   kp_vertical: 10000.0
   kv_linear: 1000.0

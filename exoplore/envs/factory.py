@@ -14,8 +14,8 @@ from typing import Any
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig, resolve_threads
-from exoplore.envs.gait_env import GaitEnv
+from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig, Phase0SamplerConfig, resolve_threads
+from exoplore.envs.gait_env import PHASE0_SEED_OFFSET, GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
 from exoplore.sim.balance import make_balance
 from exoplore.sim.model import build_model
@@ -45,6 +45,18 @@ def _as(node: Any, cls: type) -> Any:
     if isinstance(node, cls):
         return node
     return cls(**dict(node))
+
+
+def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
+    """The adaptive start-phase sampler, or None for the paper's uniform start phase."""
+    cfg = _as(cfg, Phase0SamplerConfig)
+    if cfg.sampling == "uniform":
+        return None
+    from exoplore.pathology.sampler import SeveritySampler
+
+    return SeveritySampler(0.0, 1.0, mode="adaptive", bins=cfg.bins, temperature=cfg.temperature,
+                           uniform_mix=cfg.uniform_mix, ema=cfg.ema, seed=seed + PHASE0_SEED_OFFSET,
+                           key="env.phase0_sampler")
 
 
 def make_env(
@@ -108,6 +120,7 @@ def make_env(
         actuation=env_cfg.actuation,
         task=env_cfg.task,
         balance=make_balance(_plain(_get(cfg, "balance"))),
+        phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
         seed=seed,
     )
     if mcn is None:

@@ -24,6 +24,7 @@ tuple per sim and control step, at a random substep (zeros after a reset); and `
 | stride_ratio         | []      | episode's stride ratio                                        |
 | cadence_ratio        | []      | episode's cadence ratio                                       |
 | severity             | []      | pathology severity (preset units; 0 healthy)                  |
+| phase0               | []      | episode's start phase in [0, 1)                               |
 | phase                | []      | continuous gait phase (cycles since phase 0)                  |
 | mirrored             | [] bool | observation/action mirrored this step                         |
 | time                 | []      | time since reset (s)                                          |
@@ -51,6 +52,7 @@ from exoplore.envs.simulation import ACTION_CLIP, OBS_BODIES, GaitSimulation
 from exoplore.rewards import keys
 from exoplore.sim.muscles import muscle_table
 
+PHASE0_SEED_OFFSET = 7  # the start-phase sampler's stream differs from the severity sampler's
 HEAD = OBS_BODIES.index("head")
 FEET = (OBS_BODIES.index("calcn_r"), OBS_BODIES.index("calcn_l"))
 PELVIS = OBS_BODIES.index("pelvis")
@@ -64,6 +66,7 @@ EXTRA_INFO = {  # key -> (per-sim shape, dtype)
     "stride_ratio": ((), torch.float32),
     "cadence_ratio": ((), torch.float32),
     "severity": ((), torch.float32),
+    "phase0": ((), torch.float32),
     "phase": ((), torch.float32),
     "mirrored": ((), torch.bool),
     "time": ((), torch.float32),
@@ -331,6 +334,7 @@ class GaitEnv(EnvBase):
             "stride_ratio": s.value["stride"],
             "cadence_ratio": s.value["cadence"],
             "severity": s.value["severity"],
+            "phase0": s.value["phase0"],
             "phase": s.phase,
             "mirrored": mirrored,
             "time": s.time,
@@ -434,7 +438,8 @@ class GaitEnv(EnvBase):
         seed = 0 if seed is None else int(seed)
         self.sim.rng = np.random.default_rng(seed + 1)
         self.sim.params.rng = np.random.default_rng(seed)
-        sampler = self.sim.params.severity_sampler
-        if sampler is not None:
-            sampler.generator.manual_seed(seed)
+        params = self.sim.params
+        for sampler, offset in ((params.severity_sampler, 0), (params.phase0_sampler, PHASE0_SEED_OFFSET)):
+            if sampler is not None:
+                sampler.generator.manual_seed(seed + offset)
         return seed

@@ -125,13 +125,15 @@ class ParamSampler:
     Gait ratios: ``mean + spread * (u - 1/2) * (high - low)``, u ~ U[0, 1): spread 0 = the
     range's mean, 1 = uniform over the range (the authors' curriculum widens it over PPO
     iterations 500-2000). Exo gain and delay: uniform over their ranges (0 without the exo).
-    Severity: the pathology's sampler. Initial phase: uniform in [0, 1).
+    Severity: the pathology's sampler. Initial phase: ``phase0_sampler`` (adaptive over phase
+    bins) or uniform in [0, 1).
     Values fixed with :meth:`fix` override the draw for their sims until :meth:`unfix`.
     """
 
-    def __init__(self, num_sims: int, ranges: ParamRanges, severity_sampler=None, seed: int = 0) -> None:
+    def __init__(self, num_sims: int, ranges: ParamRanges, severity_sampler=None, seed: int = 0,
+                 phase0_sampler=None) -> None:
         self.n, self.ranges = int(num_sims), ranges
-        self.severity_sampler = severity_sampler
+        self.severity_sampler, self.phase0_sampler = severity_sampler, phase0_sampler
         self.rng = np.random.default_rng(seed)
         self.spread = 1.0
         self.fixed = {k: np.full(self.n, np.nan) for k in PARAM_NAMES}
@@ -171,7 +173,11 @@ class ParamSampler:
                 if self.severity_sampler is None
                 else self.severity_sampler.sample(k).numpy().astype(float)
             ),
-            "phase0": self.rng.random(k),
+            "phase0": (
+                self.rng.random(k)
+                if self.phase0_sampler is None
+                else np.mod(self.phase0_sampler.sample(k).numpy(), 1.0)
+            ),
         }
         for key, value in out.items():
             fixed = self.fixed[key][ids]
@@ -220,6 +226,7 @@ class GaitSimulation:
         actuation: str = "muscles",
         task: str = "walk",
         balance=None,
+        phase0_sampler=None,
         seed: int = 0,
     ) -> None:
         m = human.model
@@ -241,7 +248,8 @@ class GaitSimulation:
         self.task = task
         self.assist = assist
         self.pathology = pathology
-        self.params = ParamSampler(self.n, ranges, None if pathology is None else pathology.sampler, seed)
+        self.params = ParamSampler(self.n, ranges, None if pathology is None else pathology.sampler, seed,
+                                   phase0_sampler)
 
         # index tables
         self.pd_dofs, self.pd_qpos = np.asarray(human.pd_dofs), np.asarray(human.pd_qpos)

@@ -15,7 +15,9 @@ set again after loading): nothing the checkpoint's tensors or the learning probl
 fresh episodes anyway). The root assist's schedule (``assist.decay``, ``length_frac``,
 ``min_interval``, ``off_below``, ``min_terms``) is safe like a learning-rate schedule: the
 checkpoint holds its level and gate state, the config only says when it next decays; its gains
-are not. ``seed`` is not (the run would no longer be the seeded run it names).
+are not. The start-phase sampler (``env.phase0_sampler``) is a curriculum over which starts
+episodes get, like the gait spread: its statistics are in the checkpoint (a changed bin count
+starts them afresh). ``seed`` is not (the run would no longer be the seeded run it names).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ FRESH = "fresh"  # resume=fresh: start over in this run dir, deleting its checkp
 # Config keys (or whole subtrees) a resumed run may change; see the module docstring for why.
 RESUME_SAFE_KEYS = (
     "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "experiment_name",
-    "logger", "env.physics_threads", "env.num_envs",
+    "logger", "env.physics_threads", "env.num_envs", "env.phase0_sampler",
     "ppo.lr", "ppo.lr_final", "ppo.lr_decay_iters", "ppo.epochs", "ppo.minibatch_size", "ppo.max_grad_norm",
     "mcn.lr", "mcn.epochs", "mcn.minibatch_size", "mcn.max_grad_norm",
     "assist.decay", "assist.length_frac", "assist.min_interval", "assist.off_below", "assist.min_terms",

@@ -141,9 +141,13 @@ def unstable_resets(batch: TensorDictBase, done: torch.Tensor) -> dict[str, floa
     return {"train/unstable_resets": float((unstable.reshape(done.shape).bool() & done).sum())}
 
 
-def _severity_sampler(env: EnvBase) -> Any:
-    """The env's pathology-severity sampler (``env.sim.params.severity_sampler``), else None."""
-    return getattr(getattr(getattr(env, "sim", None), "params", None), "severity_sampler", None)
+def _episode_sampler(env: EnvBase, name: str) -> Any:
+    """The env's ``sim.params.<name>`` (``severity_sampler``, ``phase0_sampler``), else None."""
+    return getattr(getattr(getattr(env, "sim", None), "params", None), name, None)
+
+
+# adaptive per-episode samplers the trainer feeds: attribute -> (info key, log prefix)
+EPISODE_SAMPLERS = {"severity_sampler": ("severity", "pathology"), "phase0_sampler": ("phase0", "phase0")}
 
 
 class StopRequest:
@@ -224,7 +228,8 @@ class Trainer:
             self.mcn_trainer = MCNTrainer(self.mcn, cfg.mcn, getattr(self.base_env, "muscle_groups", []))
         self.curriculum = Curriculum(self.base_env, GaitSpreadSchedule.from_config(cfg))
         self.episodes = EpisodeTracker(self.num_envs)
-        self.severity_sampler = _severity_sampler(self.base_env)  # None: healthy or no pathology
+        self.severity_sampler = _episode_sampler(self.base_env, "severity_sampler")  # None: healthy
+        self.phase0_sampler = _episode_sampler(self.base_env, "phase0_sampler")  # None: uniform
         self.root_assist = getattr(getattr(self.base_env, "sim", None), "assist", None)
         self.iteration = 0
         self.frames = 0
@@ -318,7 +323,8 @@ class Trainer:
         # episodes that did not end in this batch still count
         out["train/episode_length_all_s"] = self.episodes.typical_length() / self.control_hz
         out.update(unstable_resets(batch, done))
-        out.update(self._feed_severity_sampler(batch, done, lengths))
+        for name, (key, prefix) in EPISODE_SAMPLERS.items():
+            out.update(self._feed_sampler(getattr(self, name), key, prefix, batch, done, lengths))
         out.update(self._update_root_assist(out["train/episode_length_all_s"], {
             k.removeprefix("reward_terms/"): v for k, v in out.items() if k.startswith("reward_terms/")}))
         return out
@@ -332,24 +338,25 @@ class Trainer:
         changed = assist.update(self.iteration, mean_episode_s, horizon, term_means)
         return {"assist/level": float(assist.level), "assist/decayed": float(changed)}
 
-    def _feed_severity_sampler(self, batch: TensorDictBase, done: torch.Tensor,
-                               lengths: torch.Tensor) -> dict[str, float]:
-        """Give the sampler each finished episode's (severity, length), so the adaptive mode
-        draws more of the severities the policy falls at. Returns, if adaptive, each bin's draw
-        probability and mean episode length (s; NaN before its first episode).
+    def _feed_sampler(self, sampler, key: str, prefix: str, batch: TensorDictBase, done: torch.Tensor,
+                      lengths: torch.Tensor) -> dict[str, float]:
+        """Give an episode sampler (pathology severity, start phase) each finished episode's
+        (``("info", key)``, length), so the adaptive mode draws more of the values the policy
+        falls at. Returns, if adaptive, each bin's draw probability and mean episode length (s;
+        NaN before its first episode) under ``<prefix>/bin_p/<b>`` and ``<prefix>/bin_len/<b>``.
 
-        An episode's severity is the one at its final (done) step, before the env resets it;
-        ``severity[done]`` lists the episodes in the order of ``lengths`` (row-major, like
+        An episode's value is the one at its final (done) step, before the env resets it;
+        ``value[done]`` lists the episodes in the order of ``lengths`` (row-major, like
         ``done.nonzero()`` in :meth:`EpisodeTracker.update`).
         """
-        sampler, severity = self.severity_sampler, _step_key(batch, "info", "severity")
-        if sampler is None or severity is None:
+        value = _step_key(batch, "info", key)
+        if sampler is None or value is None:
             return {}
-        sampler.update(severity.reshape(done.shape).cpu()[done.cpu()], lengths)
+        sampler.update(value.reshape(done.shape).cpu()[done.cpu()], lengths)
         if sampler.mode != "adaptive":
             return {}
-        out = {f"pathology/bin_p/{b}": float(p) for b, p in enumerate(sampler.bin_probabilities())}
-        out.update({f"pathology/bin_len/{b}": float(n) / self.control_hz if seen else math.nan
+        out = {f"{prefix}/bin_p/{b}": float(p) for b, p in enumerate(sampler.bin_probabilities())}
+        out.update({f"{prefix}/bin_len/{b}": float(n) / self.control_hz if seen else math.nan
                     for b, (n, seen) in enumerate(zip(sampler.bin_length, sampler.bin_seen, strict=True))})
         return out
 
@@ -395,7 +402,8 @@ class Trainer:
             "ppo": self.ppo.state_dict(),
             "mcn_trainer": None if self.mcn_trainer is None else self.mcn_trainer.state_dict(),
             "curriculum": self.curriculum.state_dict(),
-            "severity_sampler": None if self.severity_sampler is None else self.severity_sampler.state_dict(),
+            **{name: None if getattr(self, name) is None else getattr(self, name).state_dict()
+               for name in EPISODE_SAMPLERS},
             "root_assist": None if self.root_assist is None else self.root_assist.state_dict(),
             "rng": capture_rng_state(),
             "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
@@ -415,10 +423,15 @@ class Trainer:
         self.frames = int(state["frames"])
         self.curriculum.apply(self.iteration)
         self.episodes.reset()
-        # After the collector's start-up reset (its first severities come from the reseeded env),
-        # the sampler continues the checkpointed statistics and draws; older checkpoints have none.
-        if self.severity_sampler is not None and state.get("severity_sampler") is not None:
-            self.severity_sampler.load_state_dict(state["severity_sampler"])
+        # After the collector's start-up reset (its first draws come from the reseeded env), the
+        # samplers continue the checkpointed statistics and draws; older checkpoints have none
+        # (a phase0 sampler switched on at a resume starts from uniform).
+        for name in EPISODE_SAMPLERS:
+            if getattr(self, name) is not None and state.get(name) is not None:
+                try:
+                    getattr(self, name).load_state_dict(state[name])
+                except ValueError as err:  # env.phase0_sampler.bins changed at a resume
+                    log.warning("%s starts afresh: %s", name, err)
         if self.root_assist is not None and state.get("root_assist"):
             self.root_assist.load_state_dict(state["root_assist"])
         restore_rng_state(state["rng"])

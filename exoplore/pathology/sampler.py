@@ -1,4 +1,5 @@
-"""Severity sampling per episode: ``fixed``, ``uniform`` or ``adaptive`` over bins.
+"""Severity sampling per episode: ``fixed``, ``uniform`` or ``adaptive`` over bins (the same
+class draws the episodes' start phases with ``env.phase0_sampler``, ``key="env.phase0_sampler"``).
 
 Adaptive (paper App. "Simulation parameters", after Won & Lee 2019): the severity interval is
 cut into ``bins`` equal bins; each keeps an exponential moving average ``len_b`` of the episode
@@ -27,22 +28,22 @@ MODES = ("fixed", "uniform", "adaptive")
 class SeveritySampler:
     def __init__(self, low: float, high: float, mode: str = "uniform", value: float | None = None,
                  bins: int = 8, temperature: float = 0.5, uniform_mix: float = 0.1, ema: float = 0.1,
-                 seed: int = 0) -> None:
+                 seed: int = 0, key: str = "pathology") -> None:
+        # key: the config node named in error messages
         if mode not in MODES:
-            raise ConfigError(f"pathology.sampling={mode!r} is not allowed; allowed: {', '.join(MODES)}")
+            raise ConfigError(f"{key}.sampling={mode!r} is not allowed; allowed: {', '.join(MODES)}")
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ConfigError(f"pathology.severity [{low}, {high}] is not allowed; allowed: low <= high")
+            raise ConfigError(f"{key} range [{low}, {high}] is not allowed; allowed: low <= high")
         if mode == "fixed" and (value is None or not low <= value <= high):
-            raise ConfigError(f"pathology fixed severity {value!r} is not allowed; "
-                              f"allowed: in [{low}, {high}]")
+            raise ConfigError(f"{key} fixed value {value!r} is not allowed; allowed: in [{low}, {high}]")
         if not (isinstance(bins, int) and bins >= 1):
-            raise ConfigError(f"pathology.bins={bins!r} is not allowed; allowed: an integer >= 1")
+            raise ConfigError(f"{key}.bins={bins!r} is not allowed; allowed: an integer >= 1")
         if not temperature > 0:
-            raise ConfigError(f"pathology.temperature={temperature!r} is not allowed; allowed: > 0")
+            raise ConfigError(f"{key}.temperature={temperature!r} is not allowed; allowed: > 0")
         if not 0.0 <= uniform_mix <= 1.0:
-            raise ConfigError(f"pathology.uniform_mix={uniform_mix!r} is not allowed; allowed: [0, 1]")
+            raise ConfigError(f"{key}.uniform_mix={uniform_mix!r} is not allowed; allowed: [0, 1]")
         if not 0.0 < ema <= 1.0:
-            raise ConfigError(f"pathology.ema={ema!r} is not allowed; allowed: (0, 1]")
+            raise ConfigError(f"{key}.ema={ema!r} is not allowed; allowed: (0, 1]")
         self.low, self.high, self.mode, self.value = float(low), float(high), mode, value
         self.bins, self.temperature, self.uniform_mix, self.ema = bins, float(temperature), uniform_mix, ema
         self.edges = torch.linspace(self.low, self.high, bins + 1, dtype=torch.float64)
