@@ -325,9 +325,9 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
         from exoplore.analysis.figures import plot_pws_curves
 
         # the human curve only where the CoT is in joules
-        plot_pws_curves({"simulation": pws}, out / "pws_curve.png", show_human=unit == "J/kg/m",
-                        ylabel=f"CoT ({unit})")
-        write_speed_measures(result, out / "speed_measures.png", cfg.bin_width, show_cot_human=unit == "J/kg/m")
+        joules = unit == "J/kg/m"
+        plot_pws_curves({"simulation": pws}, out / "pws_curve.png", show_human=joules, ylabel=f"CoT ({unit})")
+        write_speed_measures(result, out / "speed_measures.png", cfg.bin_width, show_cot_human=joules)
     log.info("PWS %.3f m/s (CoT %.3f %s) from %d valid of %d points -> %s", pws.pws, pws.cot_min, unit,
              int(np.isfinite(cot).sum()), cot.size, out)
     return pws

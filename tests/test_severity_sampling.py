@@ -79,8 +79,8 @@ class SeverityStubEnv(PointMassGaitEnv):
     records the true (severity, length) of each episode that ended. ``sampler_name`` / ``key``
     make it the start-phase stand-in (``phase0_sampler`` / ``phase0``)."""
 
-    def __init__(self, sampler: SeveritySampler, sampler_name: str = "severity_sampler", key: str = "severity",
-                 **kwargs) -> None:
+    def __init__(self, sampler: SeveritySampler, sampler_name: str = "severity_sampler",
+                 key: str = "severity", **kwargs) -> None:
         super().__init__(**kwargs)
         self.sampler, self.key = sampler, key
         self.sim = SimpleNamespace(params=SimpleNamespace(**{sampler_name: sampler}))
