@@ -318,3 +318,30 @@ def test_launcher_configs_compose():
     assert cfg.hydra.launcher.partition == "gpu" and cfg.hydra.launcher.max_num_timeout >= 1
     ray = OmegaConf.load(ROOT / "conf/hydra/launcher/ray.yaml")  # the plugin is optional (not installed)
     assert ray.defaults == ["ray"] and ray.ray.remote.num_cpus >= 1
+
+
+@pytest.mark.parametrize("flags", [(), ("--quick",)])
+def test_results_stages_compose_and_chain(flags, tmp_path):
+    """launchers/results.sh: single runs on the shipped generators, each composing and validating;
+    the CoT in joules for the human comparison; the optimiser reads the sampled dataset."""
+    lines = dry_run("results", *flags, out=tmp_path)
+    commands = [c for c in lines if c[0] == "python"]
+    stages = {overrides_of(c)["hydra.run.dir"].rsplit("/", 1)[1]: c for c in commands}
+    assert list(stages) == ["pws", "pws_paper", "validate", "exo_check", "sample", "optimize"]
+    for cmd in commands:
+        assert "-m" not in cmd
+        cfg = compose_job(cmd[1], cmd[2:])
+        try:
+            validate_job(cmd[1], cfg)
+        except (SystemExit, ValueError) as err:
+            pytest.fail(f"{' '.join(cmd[:2])}: {err}")
+    pws = compose_job("pws.py", stages["pws"][2:])
+    assert list(pws.groups_from_app) == ["mee"] and pws.mee.name == "umberger2010"
+    assert "groups_from_app=[mee]" not in stages["pws_paper"]  # the generator's own (paper) MEE
+    validate = compose_job("rollout.py", stages["validate"][2:])
+    assert 0.67 * validate.stride * 1.82 * validate.cadence == pytest.approx(1.25, abs=0.01)
+    assert validate.video.enabled and validate.video.format == "gif"
+    sample, optimize = overrides_of(stages["sample"]), overrides_of(stages["optimize"])
+    assert optimize["dataset.path"] == sample["dataset_dir"]
+    assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == "models/healthy_gems/generator.pt"
+    assert lines[-1][0] == "copy"  # the publish stage, described in a dry run

@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# The published results (docs/results.md) from the shipped generators, every figure by one command:
+#   launchers/results.sh [--quick] [--stages pws,validate,...] [--dry-run]
+#   RESULTS_SAMPLES=20000 launchers/results.sh --stages sample,optimize,publish   # a bigger dataset
+# Stages (single local runs; outputs under outputs/experiments/results/<stage>):
+#   pws        evalPWS of models/healthy_noexo on a 5x5 stride x cadence grid (0.64-2.06 m/s
+#              commanded), CoT by Umberger 2010 (J/kg/m, comparable with the human U-curve)
+#   pws_paper  the same grid with the generator's own MEE (the paper's alpha-beta model, own units)
+#   validate   rollout at 1.25 m/s: kinematics vs the human reference (NRMSE / R / NDTW), GRF, GIF
+#   exo_check  models/healthy_gems at several (kappa, delay): does it still walk?
+#   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay)
+#   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds
+#   publish    copy the figures and tables into docs/figures/results/
+
+source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
+EXPERIMENT=results
+parse_args "$@"
+
+HEALTHY=models/healthy_noexo/generator.pt
+GEMS=models/healthy_gems/generator.pt
+GRID=('grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]' 'grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]')
+JOULES=('groups_from_app=[mee]' mee=umberger2010)
+N_SAMPLES="${RESULTS_SAMPLES:-2048}"
+SAMPLE=()
+FIT=()
+if ((QUICK)); then
+    GRID=('grid.stride_ratio=[0.85,1.15]' 'grid.cadence_ratio=[0.9,1.1]')
+    N_SAMPLES=64
+    SAMPLE=(rollout.skip_cycles=2 rollout.n_cycles=3)
+    FIT=(surrogate.epochs=300 surrogate.patience=100 optimizer.n_starts=2)
+fi
+GIF=(video.enabled=true video.format=gif video.max_seconds=5 video.fps=12 video.width=320
+     video.height=240 video.distance=3.0)
+EXO_SAMPLES='samples=[{stride: 1.0, cadence: 1.0, kappa: 0, delay: 0}, {stride: 1.0, cadence: 1.0, kappa: 5, delay: 0.1}, {stride: 1.0, cadence: 1.0, kappa: 10, delay: 0.2}, {stride: 1.0, cadence: 1.0, kappa: 15, delay: 0.3}, {stride: 1.0, cadence: 1.0, kappa: 21, delay: 0.5}, {stride: 0.8, cadence: 0.9, kappa: 10, delay: 0.1}, {stride: 1.2, cadence: 1.1, kappa: 10, delay: 0.3}]'
+
+single pws pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25
+single pws_paper pws.py "generator=$HEALTHY" "${GRID[@]}" env.num_envs=25
+# 1.25 m/s = 1.0 x 0.67 m x 1.03 x 1.82 steps/s (the human PWS)
+single validate rollout.py "generator=$HEALTHY" stride=1.0 cadence=1.03 "${JOULES[@]}" "${GIF[@]}"
+single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figures=false video.enabled=false
+single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \
+    "dataset_dir=$(stage_dir sample)/dataset" "${SAMPLE[@]}"
+single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "${FIT[@]}"
+
+if want_stage publish; then
+    DEST=docs/figures/results
+    if ((DRY_RUN)); then
+        echo "copy the figures and tables of $(stage_dir '*') into $DEST/"
+    else
+        mkdir -p "$DEST"
+        copy() {  # copy STAGE FILE NEW_NAME: a missing file (stage not run) is reported, not fatal
+            local src
+            src="$(stage_dir "$1")/$2"
+            if [[ -f "$src" ]]; then cp "$src" "$DEST/$3"; else echo "publish: no $src (stage $1 not run)" >&2; fi
+        }
+        for f in pws_curve.png pws_curve.csv speed_measures.png speed_measures.csv pws_points.csv pws.json; do
+            copy pws "$f" "healthy_${f}"
+            copy pws_paper "$f" "healthy_paper_mee_${f}"
+        done
+        for f in kinematics_0.png kinematics_0.csv validation_0.csv grf_0.png grf_0.csv measures.csv; do
+            copy validate "$f" "validate_${f}"
+        done
+        copy validate video_0.gif walker.gif
+        copy exo_check measures.csv exo_check_measures.csv
+        for f in optimum.csv summary.json; do copy optimize "$f" "optimize_${f}"; done
+        for f in "$(stage_dir optimize)"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/optimize_$(basename "$f")"; done
+        copy sample dataset/sample_summary.json sample_summary.json
+    fi
+fi
+finish
