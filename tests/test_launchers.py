@@ -343,5 +343,6 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     assert validate.video.enabled and validate.video.format == "gif"
     sample, optimize = overrides_of(stages["sample"]), overrides_of(stages["optimize"])
     assert optimize["dataset.path"] == sample["dataset_dir"]
-    assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == "models/healthy_gems/generator.pt"
+    gems = "models/healthy_gems/generator.pt"
+    assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == gems
     assert lines[-1][0] == "copy"  # the publish stage, described in a dry run
