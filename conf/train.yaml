@@ -27,6 +27,7 @@ checkpoint_every: 50
 torch_threads: 1        # torch threads while collecting (the physics threads own the cores)
 update_threads: auto   # torch threads of the PPO + MCN update; auto = one per core
 resume: null
+init_from: null         # start the networks from another run's checkpoint (a file, folder or run dir)
 
 hydra:
   help:

@@ -290,6 +290,9 @@ class TrainConfig:
     torch_threads: int = 1  # while collecting (the physics threads own the cores then)
     update_threads: Any = "auto"  # torch threads of the PPO/MCN update: 'auto' = one per core
     resume: str | None = None
+    # networks (PoseNet actor/critic with the normaliser, MCN) from another run's checkpoint;
+    # iteration, optimisers, schedules start fresh under this config (fine-tuning, e.g. exo=gems)
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
         check_seed("seed", self.seed)

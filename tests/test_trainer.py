@@ -17,6 +17,7 @@ import torch
 import yaml
 from tensordict import TensorDict
 
+from exoplore.config import ConfigError
 from exoplore.learn.checkpoint import list_checkpoints
 from exoplore.learn.export import load_generator
 from exoplore.learn.trainer import Trainer, run
@@ -162,6 +163,40 @@ def test_resume_from_another_run_via_cfg_resume(compose, tmp_path):
     assert [s for s, _ in list_checkpoints(tmp_path / "dst" / "checkpoints")] == [3]
     with pytest.raises(FileNotFoundError, match="no valid checkpoint"):
         make_trainer(compose(TINY + [f"resume={tmp_path / 'nothing'}"]), tmp_path / "x")
+
+
+def test_init_from_starts_a_new_run_from_another_runs_networks(compose, tmp_path):
+    """init_from: the networks of the source's newest checkpoint, under another config (here a
+    new learning rate and seed), from iteration 0; the export records where they came from."""
+    src = make_trainer(compose(TINY + ["iterations=2"]), tmp_path / "src")
+    src.train()
+    src.close()
+    cfg = compose(TINY + ["iterations=1", "ppo.lr=3e-4", "seed=5", f"init_from={tmp_path / 'src'}"])
+    trainer = make_trainer(cfg, tmp_path / "dst")
+    assert trainer.iteration == 0 and trainer.frames == 0
+    assert_same(trainer.posenet.actor.state_dict(), src.posenet.actor.state_dict())
+    assert_same(trainer.posenet.critic.state_dict(), src.posenet.critic.state_dict())
+    assert_same(trainer.mcn.state_dict(), src.mcn.state_dict())
+    assert trainer.posenet.normalizer.count == src.posenet.normalizer.count == 256
+    trainer.train()
+    meta = load_generator(trainer.export()).meta
+    trainer.close()
+    assert meta["iteration"] == 1 and meta["init_from"]["iteration"] == 2 and meta["init_from"]["frames"] == 256
+    # the run's own checkpoint wins over init_from when it is continued, and keeps the record
+    again = make_trainer(compose(TINY + ["iterations=2", "ppo.lr=3e-4", "seed=5",
+                                         f"init_from={tmp_path / 'src'}"]), tmp_path / "dst")
+    assert again.iteration == 1 and again.init_source["iteration"] == 2
+    again.close()
+
+
+def test_init_from_bad_sources_fail_with_the_key(compose, tmp_path):
+    src = make_trainer(compose(TINY + ["iterations=1"]), tmp_path / "src")
+    src.train()
+    src.close()
+    with pytest.raises(ConfigError, match=r"init_from=.*networks do not fit this config"):
+        make_trainer(compose(TINY + ["ppo.hidden=[16,16]", f"init_from={tmp_path / 'src'}"]), tmp_path / "a")
+    with pytest.raises(ConfigError, match=r"init_from=.*no valid checkpoint"):
+        make_trainer(compose(TINY + [f"init_from={tmp_path / 'nothing'}"]), tmp_path / "b")
 
 
 def test_frames_per_batch_must_be_a_multiple_of_num_envs(compose, tmp_path):

@@ -41,7 +41,8 @@ LOG_DIRS = ("logs", "wandb")  # what the trackers write into a run dir (exoplore
 FRESH = "fresh"  # resume=fresh: start over in this run dir, deleting its checkpoints, logs and export
 # Config keys (or whole subtrees) a resumed run may change; see the module docstring for why.
 RESUME_SAFE_KEYS = (
-    "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "experiment_name",
+    "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "init_from",
+    "experiment_name",
     "logger", "env.physics_threads", "env.num_envs", "env.phase0_sampler",
     "ppo.lr", "ppo.lr_final", "ppo.lr_decay_iters", "ppo.epochs", "ppo.minibatch_size", "ppo.max_grad_norm",
     "mcn.lr", "mcn.epochs", "mcn.minibatch_size", "mcn.max_grad_norm",
@@ -109,23 +110,33 @@ def _from_folder(folder: Path, source: Path) -> ResumePoint | None:
     return None if found is None else ResumePoint(found[0], found[1], source)
 
 
-def _from_resume_path(resume: str) -> ResumePoint:
+def find_init(init_from: str) -> ResumePoint:
+    """``init_from=PATH``: the checkpoint whose networks start a new run (no config check: the
+    point is to fine-tune under another config; the network shapes are checked on loading)."""
+    try:
+        return _from_resume_path(str(init_from), key="init_from")
+    except FileNotFoundError as err:
+        raise ConfigError(str(err)) from None
+
+
+def _from_resume_path(resume: str, key: str = "resume") -> ResumePoint:
     """``resume=PATH``: a checkpoint file, a folder of them or a run dir holding ``checkpoints/``."""
     path = Path(resume).expanduser()
     if path.is_file():
         try:
             state, step = read_checkpoint(path)
         except CheckpointError as err:
-            raise ConfigError(f"resume={resume!r} is not a valid checkpoint: {err}") from None
+            raise ConfigError(f"{key}={resume!r} is not a valid checkpoint: {err}") from None
         return ResumePoint(state, step, path)
     for folder in (path, path / CHECKPOINT_DIR):
         point = _from_folder(folder, folder)
         if point is not None:
             return point
     if not path.exists() and "/" not in resume:  # a bare word: a misspelt keyword rather than a path
-        raise ConfigError(f"resume={resume!r} is not allowed; allowed: '{FRESH}', a checkpoint file, "
+        allowed = f"'{FRESH}', " if key == "resume" else ""
+        raise ConfigError(f"{key}={resume!r} is not allowed; allowed: {allowed}a checkpoint file, "
                           "a folder of ckpt_<step>.pt files or a run dir")
-    raise FileNotFoundError(f"resume={resume!r}: no valid checkpoint there (a ckpt_<step>.pt file, "
+    raise FileNotFoundError(f"{key}={resume!r}: no valid checkpoint there (a ckpt_<step>.pt file, "
                             f"a folder of them, or a run dir with {CHECKPOINT_DIR}/)")
 
 

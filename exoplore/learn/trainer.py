@@ -47,7 +47,7 @@ from exoplore.learn.export import export_generator
 from exoplore.learn.mcn_trainer import TUPLE_KEYS, MCNTrainer
 from exoplore.learn.posenet import make_posenet
 from exoplore.learn.ppo import make_ppo
-from exoplore.learn.resume import CHECKPOINT_DIR, GENERATOR_FILE, ResumePoint, find_resume
+from exoplore.learn.resume import CHECKPOINT_DIR, GENERATOR_FILE, ResumePoint, find_init, find_resume
 from exoplore.tracking import truncate_scalar_logs
 
 log = logging.getLogger(__name__)
@@ -233,6 +233,7 @@ class Trainer:
         self.root_assist = getattr(getattr(self.base_env, "sim", None), "assist", None)
         self.iteration = 0
         self.frames = 0
+        self.init_source: dict[str, Any] | None = None  # where init_from took the networks from
         self._last_saved: int | None = None
         self._dirty = False  # True while an update is half-applied (never checkpoint then)
 
@@ -255,6 +256,24 @@ class Trainer:
             self._last_saved = self.iteration
             log.info("resumed at iteration %d (%d frames) from %s", self.iteration, self.frames,
                      resume.source)
+        elif cfg.get("init_from"):
+            self.load_networks(find_init(cfg.init_from))
+
+    def load_networks(self, point: ResumePoint) -> None:
+        """Start from ``point``'s networks (actor, critic, normaliser, MCN); all else stays fresh."""
+        state = point.state
+        try:
+            self.posenet.actor.load_state_dict(state["actor"])
+            self.posenet.critic.load_state_dict(state["critic"])
+            if self.mcn is not None and state.get("mcn_trainer") is not None:
+                self.mcn.load_state_dict(state["mcn_trainer"]["mcn"])
+        except RuntimeError as err:  # torch's size-mismatch report
+            raise ConfigError(f"init_from={str(point.source)!r}: its networks do not fit this config "
+                              f"(observation, action or hidden sizes): {str(err).splitlines()[0]}") from None
+        self.init_source = {"path": str(point.source), "iteration": int(point.iteration),
+                            "frames": int(state["frames"])}
+        log.info("networks from %s (iteration %d, %d frames); training starts at iteration 0",
+                 point.source, point.iteration, state["frames"])
 
     # ------------------------------------------------------------------------------ setup
     def _seed_everything(self, seed: int) -> None:
@@ -397,6 +416,7 @@ class Trainer:
         return {
             "iteration": self.iteration,
             "frames": self.frames,
+            "init_source": self.init_source,
             "actor": self.posenet.actor.state_dict(),
             "critic": self.posenet.critic.state_dict(),
             "ppo": self.ppo.state_dict(),
@@ -421,6 +441,7 @@ class Trainer:
                 group["lr"] = float(self.cfg.mcn.lr)
         self.iteration = int(state["iteration"])
         self.frames = int(state["frames"])
+        self.init_source = state.get("init_source")
         self.curriculum.apply(self.iteration)
         self.episodes.reset()
         # After the collector's start-up reset (its first draws come from the reseeded env), the
@@ -443,7 +464,8 @@ class Trainer:
 
     def export(self, path: str | Path | None = None) -> Path:
         """Export the generator (PoseNet mean + MCN + normaliser) for rollouts."""
-        meta = {"iteration": self.iteration, "frames": self.frames, "control_hz": self.control_hz,
+        meta = {"iteration": self.iteration, "frames": self.frames, "init_from": self.init_source,
+                "control_hz": self.control_hz,
                 "experiment_name": str(self.cfg.get("experiment_name", "")), "seed": int(self.cfg.seed),
                 "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg)}
         return export_generator(path or self.run_dir / GENERATOR_FILE, self.posenet.actor, self.mcn,
