@@ -181,7 +181,8 @@ def test_init_from_starts_a_new_run_from_another_runs_networks(compose, tmp_path
     trainer.train()
     meta = load_generator(trainer.export()).meta
     trainer.close()
-    assert meta["iteration"] == 1 and meta["init_from"]["iteration"] == 2 and meta["init_from"]["frames"] == 256
+    assert meta["iteration"] == 1
+    assert meta["init_from"]["iteration"] == 2 and meta["init_from"]["frames"] == 256
     # the run's own checkpoint wins over init_from when it is continued, and keeps the record
     again = make_trainer(compose(TINY + ["iterations=2", "ppo.lr=3e-4", "seed=5",
                                          f"init_from={tmp_path / 'src'}"]), tmp_path / "dst")
