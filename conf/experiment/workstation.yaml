@@ -25,7 +25,7 @@
 #   (phases 0.1-0.2 and 0.6-0.7: a reference pose the policy never meets while walking, as it
 #   walks ~0.1 cycle behind the reference) while it walked 20 s from the others.
 defaults:
-  - override /assist: root_spring
+  - override /assist: workstation  # root_spring with this recipe's gains and schedule
   - override /exo: none
 experiment_name: workstation
 iterations: 20000
@@ -36,16 +36,6 @@ env:
   gait_spread_iters: [100, 500]
   phase0_sampler:
     sampling: adaptive
-assist:
-  kp_vertical: 10000.0
-  kv_linear: 1000.0
-  kp_rotation: 3000.0
-  episode_floor: 1.0
-  min_interval: 20
-  min_terms: {gait/vel: 0.5}  # and only while the policy keeps the speed within ~0.26 m/s
-  # off once level x 10 kN/m < 300 (level < 0.03: 90 N m/rad against the body's ~700 N m/rad
-  # gravity stiffness): the default 1 N/m would take ~30 more decays past where it matters
-  off_below: 300.0
 ppo:
   lr: 1.0e-4
   lr_final: 5.0e-5
