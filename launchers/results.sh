@@ -62,7 +62,7 @@ if want_stage publish; then
         done
         copy validate video_0.gif walker.gif
         copy exo_check measures.csv exo_check_measures.csv
-        for f in optimum.csv summary.json; do copy optimize "$f" "optimize_${f}"; done
+        for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv; do copy optimize "$f" "optimize_${f}"; done
         for f in "$(stage_dir optimize)"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/optimize_$(basename "$f")"; done
         copy sample dataset/sample_summary.json sample_summary.json
     fi
