@@ -183,3 +183,31 @@ def test_validation_against_the_human_reference(tmp_path):
     assert by_joint["knee_angle_r"]["nrmse"] == pytest.approx(offset / np.ptp(knee), rel=0.02)
     written = list(csv.DictReader(files["validation"].open()))
     assert [r["joint"] for r in written] == names
+
+
+def test_groups_from_app_replace_the_generators_measuring_groups(generator_path):
+    """groups_from_app=[mee] measures with this app's metabolic model; the policy's groups stay the
+    generator's; a group that would change what the policy sees is refused, naming the allowed."""
+    from exoplore.eval_apps import load_checked_generator, simulation_config
+    from exoplore.eval_config import validate_eval
+
+    generator = load_checked_generator(generator_path)
+    stored = OmegaConf.create(generator.meta["config"])
+    cfg = _compose_pws([f"generator={generator_path}", "groups_from_app=[mee]", "mee=umberger2010",
+                        "env.num_envs=3"])
+    sim = simulation_config(cfg, generator)
+    assert sim.mee.name == "umberger2010" and stored.mee.name == "alpha_beta"
+    assert sim.env.horizon_s == stored.env.horizon_s and sim.env.num_envs == 3  # the rest as trained
+    assert simulation_config(_compose_pws([f"generator={generator_path}", "mee=umberger2010"]),
+                             generator).mee.name == "alpha_beta"  # without it: the generator's own
+    bad = _compose_pws([f"generator={generator_path}", "groups_from_app=[env]"])
+    with pytest.raises(ValueError, match=r"groups_from_app=\['env'\] is not allowed; allowed: a list of mee, reward"):
+        validate_eval(bad)
+
+
+def test_cot_units_follow_the_metabolic_model():
+    from exoplore.mee.base import cot_unit
+
+    assert cot_unit("umberger2010") == cot_unit("bhargava2004") == "J/kg/m"
+    assert cot_unit("alpha_beta") == "alpha_beta units/kg/m"
+    assert cot_unit("sum_squared") == "sum_squared units/kg/m"
