@@ -201,7 +201,8 @@ def test_groups_from_app_replace_the_generators_measuring_groups(generator_path)
     assert simulation_config(_compose_pws([f"generator={generator_path}", "mee=umberger2010"]),
                              generator).mee.name == "alpha_beta"  # without it: the generator's own
     bad = _compose_pws([f"generator={generator_path}", "groups_from_app=[env]"])
-    with pytest.raises(ValueError, match=r"groups_from_app=\['env'\] is not allowed; allowed: a list of mee, reward"):
+    refused = r"groups_from_app=\['env'\] is not allowed; allowed: a list of mee, reward"
+    with pytest.raises(ValueError, match=refused):
         validate_eval(bad)
 
 
