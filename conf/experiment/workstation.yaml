@@ -20,7 +20,7 @@
 # - less exploration noise (log-std 0.2 on the legs, the successor code's start value);
 # - 20 s episodes (the acceptance horizon) and an earlier widening of the gait parameters;
 # - 3x256 PoseNet/critic (faster updates on 2 cores);
-# - adaptive start phases (from iteration 1680): more episodes start in the phase bins whose
+# - adaptive start phases (from iteration 1698; 20 bins from 1910): more episodes start in the phase bins whose
 #   episodes end early. Unassisted, the walker fell within 0.9 s from every start in early swing
 #   (phases 0.1-0.2 and 0.6-0.7: a reference pose the policy never meets while walking, as it
 #   walks ~0.1 cycle behind the reference) while it walked 20 s from the others.
@@ -36,6 +36,7 @@ env:
   gait_spread_iters: [100, 500]
   phase0_sampler:
     sampling: adaptive
+    bins: 20  # 0.05 wide: the failing starts (0.10-0.15, 0.60-0.65 at iteration 1900) get their own bins
 ppo:
   lr: 1.0e-4
   lr_final: 5.0e-5
