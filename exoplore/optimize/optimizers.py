@@ -51,9 +51,10 @@ class SpeedSweepResult:
     n_feasible: int
     start_objectives: np.ndarray  # final objective of every start (inf where infeasible)
     wall_s: float
+    cot_unassisted: np.ndarray | None = None  # surrogate CoT at the same gait with kappa = delay = 0
 
     def table(self) -> dict[str, np.ndarray]:
-        return {
+        cols = {
             "speed": self.speeds,
             "stride_ratio": self.stride_ratio,
             "cadence_ratio": self.cadence_ratio,
@@ -61,6 +62,10 @@ class SpeedSweepResult:
             "delay": self.delay,
             "cot": self.cot,
         }
+        if self.cot_unassisted is not None:
+            cols["cot_unassisted"] = self.cot_unassisted
+            cols["reduction_pct"] = 100.0 * (1.0 - self.cot / self.cot_unassisted)
+        return cols
 
     def to_csv(self, path: str | Path) -> Path:
         path = Path(path)

@@ -202,6 +202,18 @@ def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
     return res
 
 
+def unassisted_cot(model: torch.nn.Module, res: SpeedSweepResult,
+                   conditions: Mapping[str, float]) -> np.ndarray:
+    """The surrogate's CoT at each optimal gait with the exo off (kappa = delay = 0): the baseline
+    of the metabolic reduction the optimum promises."""
+    columns = {"stride_ratio": res.stride_ratio, "cadence_ratio": res.cadence_ratio,
+               "kappa": np.zeros_like(res.kappa), "delay": np.zeros_like(res.delay)}
+    n = len(res.speeds)
+    x = np.stack([np.asarray(columns[k] if k in columns else np.full(n, float(conditions[k])), dtype=float)
+                  for k in model.input_names], axis=1)
+    return np.asarray(model.predict(x), dtype=float)
+
+
 def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: Mapping) -> SpeedSweepResult:
     obj = SpeedSweepObjective(
         model,
@@ -213,6 +225,7 @@ def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: 
         conditions=dict(cfg.get("conditions") or {}),
     )
     res = build(OPTIMIZERS, cfg["optimizer"])(obj)
+    res.cot_unassisted = unassisted_cot(model, res, obj.conditions)
     log.info(
         "%s: objective %.5g, %d/%d feasible starts, %.2f s; TV(kappa)=%.3g Nm, TV(dt)=%.3g s",
         res.optimizer,
