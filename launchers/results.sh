@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The published results (docs/results.md) from the shipped generators, every figure by one command:
 #   launchers/results.sh [--quick] [--stages pws,validate,...] [--dry-run]
-#   RESULTS_SAMPLES=20000 launchers/results.sh --stages sample,optimize,publish   # a bigger dataset
+#   RESULTS_SAMPLES=20000 RESULTS_CYCLES=5,10 launchers/results.sh --stages sample,optimize,publish
+#     (a bigger dataset with the paper's cycle filter: skip 5 cycles, keep 10; the default here is
+#     1,536 samples skipping 2 s and 2 cycles, keeping 5, to fit a 2-core session)
 # Stages (single local runs; outputs under outputs/experiments/results/<stage>):
 #   pws        evalPWS of models/healthy_noexo on a 5x5 stride x cadence grid (0.64-2.06 m/s
 #              commanded), CoT by Umberger 2010 (J/kg/m, comparable with the human U-curve)
@@ -20,13 +22,18 @@ HEALTHY=models/healthy_noexo/generator.pt
 GEMS=models/healthy_gems/generator.pt
 GRID=('grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]' 'grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]')
 JOULES=('groups_from_app=[mee]' mee=umberger2010)
-N_SAMPLES="${RESULTS_SAMPLES:-2048}"
-SAMPLE=()
+N_SAMPLES="${RESULTS_SAMPLES:-1536}"
+CYCLES="${RESULTS_CYCLES:-2,5}"
+[[ "$CYCLES" =~ ^[0-9]+,[1-9][0-9]*$ ]] || die "RESULTS_CYCLES='$CYCLES' is not allowed; need SKIP,KEEP like 5,10"
+SKIP_TIME=2.0
+[[ "$CYCLES" == 5,10 ]] && SKIP_TIME=3.0  # the paper's filter also drops the first 3 s
+SAMPLE=("rollout.skip_time=$SKIP_TIME" "rollout.skip_cycles=${CYCLES%,*}" "rollout.n_cycles=${CYCLES#*,}"
+        rollout.extra_cycles=1)
 FIT=()
 if ((QUICK)); then
     GRID=('grid.stride_ratio=[0.85,1.15]' 'grid.cadence_ratio=[0.9,1.1]')
     N_SAMPLES=64
-    SAMPLE=(rollout.skip_cycles=2 rollout.n_cycles=3)
+    SAMPLE=(rollout.skip_time=1.0 rollout.skip_cycles=1 rollout.n_cycles=3 rollout.extra_cycles=1)
     FIT=(surrogate.epochs=300 surrogate.patience=100 optimizer.n_starts=2)
 fi
 GIF=(video.enabled=true video.format=gif video.max_seconds=5 video.fps=12 video.width=320
