@@ -1,4 +1,5 @@
-"""The generator shipped in models/: it loads, is rollout.py's default, and matches its card."""
+"""The generators shipped in models/: they load, the healthy one is rollout.py's default, and each
+matches its card."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from exoplore.learn.export import load_generator
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "healthy_noexo"
+GEMS = ROOT / "models" / "healthy_gems"
 
 
 def test_shipped_generator_is_the_rollout_default_and_loads():
@@ -28,14 +30,28 @@ def test_shipped_generator_is_the_rollout_default_and_loads():
     assert action.shape == (3, 26) and torch.isfinite(action).all()
 
 
+def card_numbers(model: Path) -> set[int]:
+    return {int(x.replace(",", "")) for x in re.findall(r"\d[\d,]*", (model / "MODEL_CARD.md").read_text())}
+
+
 def test_model_card_states_the_export_it_describes():
     """The card's iteration and control-step count are the export's own (no stale card)."""
     gen = load_generator(MODEL / "generator.pt")
-    card = (MODEL / "MODEL_CARD.md").read_text()
-    numbers = {int(x.replace(",", "")) for x in re.findall(r"\d[\d,]*", card)}
+    numbers = card_numbers(MODEL)
     assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
     metrics = json.loads((MODEL / "acceptance.json").read_text())
     assert metrics["iteration"] == gen.meta["iteration"]
+
+
+def test_exo_generator_is_the_fine_tuned_walker_and_matches_its_card():
+    gen = load_generator(GEMS / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    assert cfg.exo.enabled and cfg.assist.name == "none" and list(cfg.exo.gain_nm) == [0.0, 21.0]
+    assert gen.obs_dim == 409 and gen.act_dim == 26
+    source = gen.meta["init_from"]  # the healthy walker's checkpoint it started from
+    numbers = card_numbers(GEMS)
+    for value in (gen.meta["iteration"], gen.meta["frames"], source["iteration"], source["frames"]):
+        assert int(value) in numbers, value
 
 
 @pytest.mark.skipif(not any((MODEL / "resume").glob("ckpt_*.pt")), reason="no resume checkpoint shipped")
