@@ -12,6 +12,7 @@
 #   exo_check  models/healthy_gems at several (kappa, delay): does it still walk?
 #   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay)
 #   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds
+#   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
 #   publish    copy the figures and tables into docs/figures/results/
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
@@ -48,6 +49,7 @@ single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figu
 single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \
     "dataset_dir=$(stage_dir sample)/dataset" "${SAMPLE[@]}"
 single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "${FIT[@]}"
+single optimize_free optimize.py "dataset.path=$(stage_dir sample)/dataset" lambda_1=0 'figure.lambda_grads=[]' "${FIT[@]}"
 
 if want_stage publish; then
     DEST=docs/figures/results
@@ -69,8 +71,13 @@ if want_stage publish; then
         done
         copy validate video_0.gif walker.gif
         copy exo_check measures.csv exo_check_measures.csv
-        for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv; do copy optimize "$f" "optimize_${f}"; done
-        for f in "$(stage_dir optimize)"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/optimize_$(basename "$f")"; done
+        for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv; do
+            copy optimize "$f" "optimize_${f}"
+            copy optimize_free "$f" "optimize_free_${f}"
+        done
+        for stage in optimize optimize_free; do
+            for f in "$(stage_dir "$stage")"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/${stage}_$(basename "$f")"; done
+        done
         copy sample dataset/sample_summary.json sample_summary.json
     fi
 fi

@@ -327,7 +327,8 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     lines = dry_run("results", *flags, out=tmp_path)
     commands = [c for c in lines if c[0] == "python"]
     stages = {overrides_of(c)["hydra.run.dir"].rsplit("/", 1)[1]: c for c in commands}
-    assert list(stages) == ["pws", "pws_paper", "validate", "exo_check", "sample", "optimize"]
+    assert list(stages) == ["pws", "pws_paper", "validate", "exo_check", "sample", "optimize",
+                            "optimize_free"]
     for cmd in commands:
         assert "-m" not in cmd
         cfg = compose_job(cmd[1], cmd[2:])
@@ -342,7 +343,9 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     assert 0.67 * validate.stride * 1.82 * validate.cadence == pytest.approx(1.25, abs=0.01)
     assert validate.video.enabled and validate.video.format == "gif"
     sample, optimize = overrides_of(stages["sample"]), overrides_of(stages["optimize"])
-    assert optimize["dataset.path"] == sample["dataset_dir"]
+    free = overrides_of(stages["optimize_free"])
+    assert optimize["dataset.path"] == sample["dataset_dir"] == free["dataset.path"]
+    assert free["lambda_1"] == "0"
     gems = "models/healthy_gems/generator.pt"
     assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == gems
     assert lines[-1][0] == "copy"  # the publish stage, described in a dry run
