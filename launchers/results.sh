@@ -8,6 +8,8 @@
 #   pws        evalPWS of models/healthy_noexo on a 5x5 stride x cadence grid (0.64-2.06 m/s
 #              commanded), CoT by Umberger 2010 (J/kg/m, comparable with the human U-curve)
 #   pws_paper  the same grid with the generator's own MEE (the paper's alpha-beta model, own units)
+#   pws_fit    the same grid in joules, PWS = the minimum of a quadratic fitted to the lower
+#              envelope over the *measured* speeds (the paper's Alg. 2 takes the grid argmin)
 #   validate   rollout at 1.25 m/s: kinematics vs the human reference (NRMSE / R / NDTW), GRF, GIF
 #   exo_check  models/healthy_gems at several (kappa, delay): does it still walk?
 #   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay)
@@ -43,6 +45,8 @@ EXO_SAMPLES='samples=[{stride: 1.0, cadence: 1.0, kappa: 0, delay: 0}, {stride: 
 
 single pws pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25
 single pws_paper pws.py "generator=$HEALTHY" "${GRID[@]}" env.num_envs=25
+single pws_fit pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25 method=quadratic \
+    speed_from=measured
 # 1.25 m/s = 1.0 x 0.67 m x 1.03 x 1.82 steps/s (the human PWS)
 single validate rollout.py "generator=$HEALTHY" stride=1.0 cadence=1.03 "${JOULES[@]}" "${GIF[@]}"
 single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figures=false video.enabled=false
@@ -66,6 +70,7 @@ if want_stage publish; then
             copy pws "$f" "healthy_${f}"
             copy pws_paper "$f" "healthy_paper_mee_${f}"
         done
+        for f in pws_curve.png pws_curve.csv pws.json; do copy pws_fit "$f" "healthy_fit_${f}"; done
         for f in kinematics_0.png kinematics_0.csv validation_0.csv grf_0.png grf_0.csv measures.csv; do
             copy validate "$f" "validate_${f}"
         done
