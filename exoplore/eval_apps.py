@@ -298,7 +298,8 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     generator = load_checked_generator(generator_path)
-    result = rollout_fn(generator, simulation_config(cfg, generator), pws_samples(cfg),
+    sim = simulation_config(cfg, generator)
+    result = rollout_fn(generator, sim, pws_samples(cfg),
                         options=RolloutOptions.from_config(cfg.rollout), progress=progress)
     rows = measures_rows(result)
     write_rows(out / "pws_points.csv", rows)
@@ -315,7 +316,7 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
                         f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}")
     L, f = np.where(np.isfinite(cot), L, 1.0), np.where(np.isfinite(cot), f, 1.0)  # failed: ignored by CoT
     pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
-    mee = OmegaConf.to_container(simulation_config(cfg, generator).get("mee"), resolve=True)
+    mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
     unit = cot_unit(mee["name"])
     meta = {"generator": str(generator_path), "speed_from": cfg.speed_from, "kappa": float(cfg.kappa),
             "delay": float(cfg.delay), "counts": counts, "rollout": OmegaConf.to_container(cfg.rollout),
