@@ -246,7 +246,8 @@ def test_reset_pose_stands_on_the_stance_foot_with_the_swing_foot_clear(exo_huma
     h = exo_human
     d = mujoco.MjData(h.model)
     ref = ReferenceGait(h.pd_names)
-    knee_l = h.model.jnt_qposadr[h.model.joint("knee_angle_l").id]
+    knee_l, mtp_l = (h.model.jnt_qposadr[h.model.joint(j).id] for j in ("knee_angle_l", "mtp_angle_l"))
+    mtp_range = h.model.jnt_range[h.model.joint("mtp_angle_l").id]
 
     def pose(phase):
         q = h.standing_qpos.copy()
@@ -264,7 +265,18 @@ def test_reset_pose_stands_on_the_stance_foot_with_the_swing_foot_clear(exo_huma
     right, left = feet(placed)
     assert right == pytest.approx(0.0, abs=1e-9)
     assert left == pytest.approx(SWING_CLEARANCE_M, abs=1e-3)
-    assert placed[knee_l] > plain[knee_l] + 0.05 and placed[2] < plain[2] - 0.02  # knee bent, body lower
+    # the toes extend to their limit (as at toe-off), then the knee bends, less than it would
+    # have to with the toes at 0 (the smallest knee angle on a grid that clears by knee alone)
+    lifting_end = max(mtp_range, key=lambda v: feet(np.where(np.arange(len(plain)) == mtp_l, v, plain))[1])
+    assert placed[mtp_l] == pytest.approx(lifting_end)
+    knee_alone = plain.copy()
+    for knee in np.arange(plain[knee_l], 2.0, 0.005):
+        knee_alone[knee_l] = knee
+        q = h.place_on_floor(knee_alone)
+        if feet(q)[1] - feet(q)[0] >= SWING_CLEARANCE_M:
+            break
+    assert plain[knee_l] + 0.05 < placed[knee_l] < knee - 0.03
+    assert placed[2] < plain[2] - 0.02  # the body is lower: it stands on the stance foot
     # double support and a swing foot already clear: nothing but the height changes
     for phase, stance in ((0.0, [True, True]), (0.4, [True, False])):
         expected = h.place_on_floor(pose(phase))

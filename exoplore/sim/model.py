@@ -164,11 +164,12 @@ class HumanModel:
         lowest point of the foot contact geoms touches the floor (z = 0).
 
         ``stance`` (N, 2) or (2,) bool, (right, left): where exactly one foot is expected on the
-        ground and the other foot reaches lower than it + ``clearance``, the swing knee is
-        flexed until it clears, so the body stands on its stance foot. Why: with the pelvis
-        DoFs at 0 the reference pose puts the early-swing toe up to 6.5 cm below the stance
-        foot; placed by its lowest point the body then started on the swing toe with the
-        stance foot in the air, ~10 cm above its walking height (docs/walking.md sec. 6)."""
+        ground and the other foot reaches lower than it + ``clearance``, the swing foot is
+        raised until it clears (:meth:`_clear_swing_foot`), so the body stands on its stance
+        foot. Why: with the pelvis DoFs at 0 the reference pose puts the early-swing toe up to
+        6.5 cm below the stance foot; placed by its lowest point the body then started on the
+        swing toe with the stance foot in the air, ~10 cm above its walking height
+        (docs/walking.md sec. 6)."""
         out = self.consistent_qpos(np.atleast_2d(qpos))
         data = self._scratch_data()
         stance = None if stance is None else np.broadcast_to(np.asarray(stance, bool), (len(out), 2))
@@ -181,26 +182,44 @@ class HumanModel:
 
     def _clear_swing_foot(self, qpos: np.ndarray, swing: int, clearance: float,
                           data: mujoco.MjData) -> np.ndarray:
-        """``qpos`` with the ``swing`` side's (0 right, 1 left) knee flexed just enough that
-        its foot's lowest point is ``clearance`` above the other foot's (unchanged if it is)."""
-        joint = self.model.joint(f"knee_angle_{'rl'[swing]}").id
-        knee = self.model.jnt_qposadr[joint]
-        top = float(self.model.jnt_range[joint, 1]) - qpos[knee]  # most extra flexion the range allows
+        """``qpos`` with the ``swing`` side's (0 right, 1 left) foot raised just enough that its
+        lowest point is ``clearance`` above the other foot's (unchanged if it is): first the
+        toes extend at the MTP joint, as at toe-off (the reference holds them at 0; the walker
+        carries them at ~0.5 rad through swing), then, if the toes at their limit are not
+        enough, the knee flexes. With the knee alone the reset put the early-swing knee
+        0.07-0.13 rad more flexed and the toes where the walker never has them, and the shipped
+        walker fell from every start in early swing (0.10-0.15, 0.60-0.65); toes first, it
+        walks from all 20 start phases 0, 0.05, ..., 0.95 (docs/walking.md sec. 7)."""
+        side = "rl"[swing]
         geoms = [self.foot_geoms[self.foot_geom_side == k] for k in (0, 1)]
 
-        def flexed(extra: float) -> np.ndarray:
-            q = qpos.copy()
-            q[knee] += extra
-            return self.consistent_qpos(q[None])[0]
-
-        def gap(extra: float) -> float:
-            q = flexed(extra)
+        def gap(q: np.ndarray) -> float:
             swing_low = lowest_point(self.model, data, q, geoms[swing])
             return swing_low - lowest_point(self.model, data, q, geoms[1 - swing]) - clearance
 
-        if gap(0.0) >= 0.0:
-            return qpos
-        return flexed(brentq(gap, 0.0, top, xtol=1e-4) if gap(top) > 0 else top)
+        q = qpos
+        for joint in (f"mtp_angle_{side}", f"knee_angle_{side}"):
+            if gap(q) >= 0.0:
+                break
+            q = self._raise_swing_foot_with(q, joint, gap)
+        return q
+
+    def _raise_swing_foot_with(self, qpos: np.ndarray, joint: str, gap) -> np.ndarray:
+        """``qpos`` with ``joint`` moved from its value toward the end of its range that raises
+        the swing foot, just far enough that ``gap(q) = 0`` (to that end if it is not enough)."""
+        jid = self.model.joint(joint).id
+        adr = self.model.jnt_qposadr[jid]
+
+        def moved(value: float) -> np.ndarray:
+            q = qpos.copy()
+            q[adr] = value
+            return self.consistent_qpos(q[None])[0]
+
+        ends = self.model.jnt_range[jid]
+        end = max(ends, key=lambda v: gap(moved(v)))  # the direction that lifts the foot
+        if gap(moved(end)) <= 0.0:
+            return moved(end)
+        return moved(brentq(lambda v: gap(moved(v)), qpos[adr], end, xtol=1e-4))
 
 
 def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, geoms: np.ndarray) -> float:
