@@ -5,27 +5,23 @@
     python optimize.py surrogate_loss=mse optimizer.name=adam optimizer.n_starts=256
 
 Writes optimum.csv, landscape.png/.csv, optimum_vs_speed.png/.csv, surrogate.pt and
-summary.json into the Hydra run directory (see exoplore/optimize/pipeline.py). Every setting and
-the dataset are checked before the fit; a bad one is one line ``error: ...`` (exoplore/cli.py).
+summary.json into the Hydra run directory (see exoplore/apps/optimize.py). Every setting and
+the dataset are checked before the fit; a bad one is one line ``error: ...`` (exoplore/apps/cli.py).
 """
 
 from __future__ import annotations
 
 import hydra
-from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-import exoplore.optimize.app_config  # noqa: F401  (stores optimize_schema)
-from exoplore.cli import launch, run_checked
+from exoplore.apps.cli import launch
+from exoplore.apps.optimize import check_app, run  # also stores optimize_schema
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="optimize")
 def main(cfg: DictConfig) -> None:
-    from exoplore.optimize.pipeline import check_app, run
-
-    out = HydraConfig.get().runtime.output_dir
-    run_checked(lambda: check_app(cfg), lambda checked: run(checked.settings, out, checked))
+    run(cfg)
 
 
 if __name__ == "__main__":
-    launch(main, __file__, "optimize", "exoplore.optimize.pipeline:check_app")
+    launch(main, __file__, "optimize", check_app)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from exoplore.envs import make_env
+from exoplore.learn.training_env import make_training_env
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -107,7 +107,7 @@ def main() -> None:
     parser.add_argument("--breakdown-steps", type=int, default=10, help="control steps of the breakdown run")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    env = make_env(config(args.threads), num_envs=args.n)
+    env = make_training_env(config(args.threads), num_envs=args.n)
     sim, backend = env.sim, env.sim.backend
     substeps = sim.substeps
 

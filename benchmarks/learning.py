@@ -32,9 +32,9 @@ from hydra import compose, initialize_config_dir
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from exoplore.apps import prepare  # noqa: E402
-from exoplore.envs import make_env  # noqa: E402
+from exoplore.apps.common import prepare  # noqa: E402
 from exoplore.learn.trainer import Trainer  # noqa: E402
+from exoplore.learn.training_env import make_training_env  # noqa: E402
 from exoplore.tracking import Tracker  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -115,7 +115,7 @@ def train_rows(args) -> list[dict]:
     prepare(cfg)
     torch.manual_seed(int(cfg.seed))
     args.out.mkdir(parents=True, exist_ok=True)
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     rows = []
     start = time.perf_counter()
     with Tracker(cfg.logger, args.out, config=cfg, run_name="learning-benchmark") as tracker:

@@ -35,7 +35,7 @@ def compose(overrides: list[str]):
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
 
-    from exoplore.apps import prepare
+    from exoplore.apps.common import prepare
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = hydra_compose("train", ["exo=gems", "pathology=healthy", "logger=none", *overrides])
@@ -110,10 +110,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30, help="control steps of the raw and env runs")
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args()
-    from exoplore.envs import make_env
+    from exoplore.learn.training_env import make_training_env
 
     cfg = compose([f"env.num_envs={args.n}", *args.overrides])
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     try:
         raw = raw_control_rate(env, args.steps)
         env_rate = env_control_rate(env, args.steps)

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 
-from exoplore.envs import make_env
+from exoplore.learn.training_env import make_training_env
 
 REPO = Path(__file__).resolve().parents[1]
 BASE = ["exo=none", "env.num_envs=16", "env.horizon_s=20", "env.physics_threads=1"]
@@ -35,7 +35,7 @@ def main(overrides: list[str]) -> dict:
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("train", BASE + overrides)
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     n, horizon = env.num_envs, float(cfg.env.horizon_s)
     td = env.reset()
     alive, fell_at = np.ones(n, bool), np.full(n, horizon)

@@ -1,8 +1,9 @@
 # Primary config of optimize.py: fit the CoT surrogate, then optimise (kappa, dt) across speeds.
 # Defaults follow the paper's optimiser table (REFERENCE sec. 9); lambda_1/lambda_2/speeds are ours.
 defaults:
-  - optimize_schema                # typed keys (exoplore/optimize/app_config.py)
+  - optimize_schema                # typed keys (exoplore/apps/optimize.py)
   - surrogate_loss: huber        # huber (paper) | mse | pseudo_huber | cauchy
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
   - _self_
 
 dataset:
@@ -53,10 +54,3 @@ figure:
 
 seed: 0
 torch_threads: 1
-
-hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

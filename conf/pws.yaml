@@ -15,6 +15,8 @@ defaults:
   - mcn: paper
   - logger: none
   - optional experiment: null
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
+  - rollout_options/paper@rollout  # rollout.* cycle window: conf/rollout_options/paper.yaml
   - _self_
 
 generator: null
@@ -35,23 +37,4 @@ bin_width: 0.05              # m/s bins of the lower envelope
 speed_from: commanded        # commanded L x f of the grid (paper) | measured from the kept cycles
 v_real: 1.25                 # m/s, human PWS (REFERENCE sec. 13)
 
-rollout:
-  skip_time: 3.0
-  skip_cycles: 5
-  n_cycles: 10
-  extra_cycles: 2
-  duration_s: null
-  max_duration_dev: 0.2
-  drop_last_cycle: false
-  min_cycles: 1
-  phase0: 0.0
-  batch_size: null
-
 figures: true
-
-hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

@@ -4,9 +4,10 @@
 # Writes sweep_summary.csv (one row per job: status ok/failed/missing, overrides, final metrics),
 # curves/<metric>.png, and whatever the results allow: mee_selection* (PWS per (alpha, beta)),
 # optimum_table.csv + optimum_vs_speed.png, hei_vs_speed.png; report.json lists failed/missing
-# jobs and the tables skipped for lack of results (see exoplore/report.py).
+# jobs and the tables skipped for lack of results (see exoplore/apps/report.py).
 defaults:
   - report_schema
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
   - _self_
 
 sweeps: ???              # a sweep dir or a list of them
@@ -26,8 +27,5 @@ figures: true
 v_real: 1.25             # m/s, human PWS for the (alpha, beta) selection
 
 hydra:
-  run:
+  run:                   # conf/hydra/default.yaml's, suffixed: a report's dir stands out among the runs
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-report
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

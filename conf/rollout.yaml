@@ -16,6 +16,8 @@ defaults:
   - mcn: paper
   - logger: none
   - optional experiment: null
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
+  - rollout_options/paper@rollout  # rollout.* cycle window: conf/rollout_options/paper.yaml
   - _self_
 
 generator: models/healthy_noexo/generator.pt  # an exported generator (a training run's generator.pt)
@@ -29,18 +31,6 @@ severity: null               # pathology severity; null = the pathology group's 
 allow_extrapolation: false   # inputs outside the generator's training ranges: a warning, not an error
 samples: null                # list of {stride, cadence, kappa, delay, severity}; overrides the above
 
-rollout:                     # REFERENCE sec. 8: skip 3 s and 5 cycles, keep 10
-  skip_time: 3.0
-  skip_cycles: 5
-  n_cycles: 10
-  extra_cycles: 2
-  duration_s: null           # null: skip_time + (skip + keep + extra) cycles of 1.1 s / cadence
-  max_duration_dev: 0.2
-  drop_last_cycle: false
-  min_cycles: 1
-  phase0: 0.0
-  batch_size: null           # null: env.num_envs
-
 figures: true
 video:
   enabled: true              # offscreen (MUJOCO_GL=egl); video.enabled=false skips it
@@ -53,10 +43,3 @@ video:
   distance: 3.5
   azimuth: 90.0
   elevation: -10.0
-
-hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

@@ -18,6 +18,8 @@ defaults:
   - mcn: paper
   - logger: none
   - optional experiment: null
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
+  - rollout_options/paper@rollout  # rollout.* cycle window: conf/rollout_options/paper.yaml
   - _self_
 
 generator: ???               # path of an exported generator (a training run's generator.pt)
@@ -26,31 +28,16 @@ groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m fr
 n_samples: 5000              # paper: 5k-100k (impl: 100,000)
 method: lhs                  # lhs (paper) | grid (n_samples must be k^d)
 seed: 42                     # design seed (impl: 42); also seeds the env
-bounds:                      # paper box; +bounds.severity=[low,high] overrides a pathology's range
-  stride_ratio: [0.2, 1.4]   # x 1.34 m stride
-  cadence_ratio: [0.7, 1.4]  # x 1/1.1 s cycle
-  kappa: [0.0, 21.0]         # exo gain (N m)
-  delay: [0.0, 0.5]          # exo delay (s)
+# Design box: the paper box, kept once in conf/env/walk.yaml and conf/exo/gems.yaml (this
+# config's groups, not the generator's: those are checked against it, see allow_extrapolation).
+# bounds.kappa=[0,15] replaces one range; +bounds.severity=[low,high] overrides a pathology's.
+bounds:
+  stride_ratio: ${env.stride_ratio}    # x 1.34 m stride
+  cadence_ratio: ${env.cadence_ratio}  # x 1/1.1 s cycle
+  kappa: ${exo.gain_nm}                # exo gain (N m)
+  delay: ${exo.delay_s}                # exo delay (s)
 dataset_dir: null            # null: <run dir>/dataset; an existing dataset dir is resumed
 allow_extrapolation: false   # bounds beyond the generator's training ranges: a warning (also in the manifest)
 speed_column: commanded      # dataset 'speed': commanded (from the ratios, as the optimiser) | measured
 progress: true               # tqdm bar over samples
 
-rollout:                     # REFERENCE sec. 8: skip 3 s and 5 cycles, keep 10
-  skip_time: 3.0
-  skip_cycles: 5
-  n_cycles: 10
-  extra_cycles: 2
-  duration_s: null           # null: skip_time + (skip + keep + extra) cycles of 1.1 s / cadence
-  max_duration_dev: 0.2
-  drop_last_cycle: false
-  min_cycles: 1
-  phase0: 0.0
-  batch_size: null           # unused here: a batch is env.num_envs samples
-
-hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

@@ -3,10 +3,11 @@
 # sample.py with a pathology generator (so it has a severity input):
 #   python study.py 'datasets={crouch: [outputs/crouch_s1/dataset, outputs/crouch_s2/dataset], footdrop: [...]}'
 # Writes pathology_fits.csv (slope, R^2, CoT CV per preset and seed), pathology_optimal_gain.csv,
-# pathology_gain_vs_severity.png, pathology_cv.png and study_summary.json (exoplore/optimize/pathology_study.py).
+# pathology_gain_vs_severity.png, pathology_cv.png and study_summary.json (exoplore/apps/study.py).
 defaults:
-  - study_schema                   # typed keys (exoplore/optimize/app_config.py)
+  - study_schema                   # typed keys (exoplore/apps/study.py)
   - surrogate_loss: huber        # huber (paper) | mse | pseudo_huber | cauchy
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
   - _self_
 
 datasets: ???                    # {preset: [dataset dir of seed 1, seed 2, ...]}
@@ -42,10 +43,3 @@ optimizer:
 
 seed: 0
 torch_threads: 1
-
-hydra:
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    subdir: ${hydra.job.num}

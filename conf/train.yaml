@@ -16,6 +16,7 @@ defaults:
   - ppo: paper
   - mcn: paper
   - logger: csv
+  - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
   - _self_
   - optional experiment: null
 
@@ -40,10 +41,7 @@ hydra:
       Groups used by train.py: env model exo reward mee pathology ppo mcn logger experiment
       (surrogate_loss belongs to optimize.py). Print the composed config: --cfg job.
       Every key/type/range is checked at start-up (exoplore/config.py).
-  run:
-    dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  sweep:
-    dir: outputs/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:                # conf/hydra/default.yaml's dirs; job dirs named by their overrides
     subdir: ${hydra.job.num}_${hydra.job.override_dirname}
   job:
     config:

@@ -20,7 +20,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 # Hard limits of the gait and exo inputs: what the model and actuator can do. Apps refuse values
-# beyond them even with allow_extrapolation (exoplore/ranges.py); training ranges lie inside.
+# beyond them even with allow_extrapolation (exoplore/rollout/ranges.py); training ranges lie inside.
 STRIDE_LIMIT = (0.05, 2.0)  # stride ratio (x 1.34 m)
 CADENCE_LIMIT = (0.3, 2.0)  # cadence ratio (x 1/1.1 s)
 GAIN_LIMIT = (0.0, 100.0)  # exo gain, N m

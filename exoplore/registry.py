@@ -9,10 +9,13 @@ editing exoplore.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping
+import inspect
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Any, Generic, TypeVar
 
 import hydra.utils
+
+from exoplore.config import ConfigError
 
 T = TypeVar("T")
 
@@ -84,6 +87,45 @@ def build(registry: Registry[Any], spec: Mapping[str, Any] | str, **extra: Any) 
         )
     name = kwargs.pop("name")
     return registry.get(name)(**kwargs, **extra)
+
+
+def resolve_factory(registry: Registry[Any], spec: Mapping[str, Any], where: str) -> Callable[..., Any]:
+    """The class/function a config entry names (``name`` or ``_target_``), with a clear error."""
+    if "_target_" in spec:
+        try:
+            return hydra.utils.get_object(spec["_target_"])
+        except Exception as err:  # hydra wraps import errors in several types
+            raise ConfigError(f"{where}._target_={spec['_target_']!r} cannot be imported: {err}") from None
+    if "name" not in spec:
+        raise ConfigError(
+            f"{where} needs 'name' (one of: {', '.join(registry.names())}) or '_target_'; "
+            f"got keys {sorted(spec)}"
+        )
+    try:
+        return registry.get(spec["name"])
+    except KeyError as err:
+        raise ConfigError(f"{where}.name: {err.args[0]}") from None
+
+
+def check_options(
+    factory: Callable[..., Any], options: Iterable[str], where: str, runtime: Iterable[str] = ()
+) -> None:
+    """Fail naming the key when ``options`` holds a keyword the factory does not take.
+
+    ``runtime`` names arguments supplied by code, not by the config (e.g. the muscle table).
+    Factories that take ``**kwargs`` are not checked here (they validate themselves).
+    """
+    params = inspect.signature(factory).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return
+    allowed = [n for n, p in params.items() if n not in set(runtime) and n != "self"
+               and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)]
+    for key in options:
+        if key not in allowed:
+            raise ConfigError(
+                f"{where}: unknown option '{key}' for {getattr(factory, '__name__', factory)}; "
+                f"allowed: {', '.join(allowed) or '(none)'}"
+            )
 
 
 def _qualname(obj: Any) -> str:

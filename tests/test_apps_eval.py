@@ -14,9 +14,9 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-import exoplore.eval_config  # noqa: F401  (stores the eval schemas)
 from exoplore.analysis.pws import eval_pws, read_pws_json, write_pws_json
-from exoplore.eval_apps import run_pws, write_cycle_figures
+from exoplore.apps.pws import run_pws  # also stores pws_schema
+from exoplore.apps.rollout import write_cycle_figures  # also stores rollout_schema
 from exoplore.rollout.cycles import CycleOptions, gait_measures
 from exoplore.rollout.runner import RolloutOptions, RolloutResult, commanded_gait, normalize_samples
 from exoplore.rollout.trajectory import Trajectory, load_trajectory
@@ -188,8 +188,7 @@ def test_validation_against_the_human_reference(tmp_path):
 def test_groups_from_app_replace_the_generators_measuring_groups(generator_path):
     """groups_from_app=[mee] measures with this app's metabolic model; the policy's groups stay the
     generator's; a group that would change what the policy sees is refused, naming the allowed."""
-    from exoplore.eval_apps import load_checked_generator, simulation_config
-    from exoplore.eval_config import validate_eval
+    from exoplore.apps.generator import load_checked_generator, simulation_config, validate_eval
 
     generator = load_checked_generator(generator_path)
     stored = OmegaConf.create(generator.meta["config"])

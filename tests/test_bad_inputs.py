@@ -1,5 +1,5 @@
 """Every app on a table of bad inputs: exit code 1 (2 for usage), at most 3 output lines, one
-``error: ...`` line naming the offending key or file, no traceback (exoplore/cli.py).
+``error: ...`` line naming the offending key or file, no traceback (exoplore/apps/cli.py).
 
 The apps run as subprocesses: two, one per core, each running its apps' cases one after another
 as separate runs would (tests/app_cases.py), so the module pays 2 imports of torch and the apps
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import torch
 
-from exoplore.cli import input_errors, work_errors
+from exoplore.apps.cli import input_errors, work_errors
 from exoplore.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -165,8 +165,7 @@ def fill(text: str, files: dict[str, str]) -> str:
 
 def _nan_dataset(path: Path, n: int, bounds: dict | None = None) -> str:
     """A dataset whose every rollout fell (CoT NaN, status 'fall'), as sample.py writes it."""
-    from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec
-    from exoplore.optimize.sampling_app import write_status
+    from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec, write_status
 
     writer = CoTShardWriter(path, DatasetSpec(n, bounds) if bounds else DatasetSpec(n))
     index = np.arange(n)
@@ -261,7 +260,7 @@ def test_bad_input_in_a_process_of_its_own(index, results, files):
 
 
 def test_a_sweep_job_fails_with_one_line_inside_hydra(results):
-    """-m skips the pre-check: the task's own checks (exoplore.cli.run_checked) give the line."""
+    """-m skips the pre-check: the task's own checks (exoplore.apps.cli.run_checked) give the line."""
     _check_one_line(results["multirun"], "holds no Hydra job", 1)
 
 
@@ -305,15 +304,16 @@ def test_hydra_full_error_keeps_the_exception(monkeypatch):
 def _compose(name: str, overrides: list[str]):
     from hydra import compose, initialize_config_dir
 
-    import exoplore.optimize.sampling_app  # noqa: F401  (sample_schema; eval_config: rollout_schema)
+    import exoplore.apps.rollout  # noqa: F401  (rollout_schema)
+    import exoplore.apps.sample  # noqa: F401  (sample_schema)
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         return compose(name, overrides)
 
 
 def test_allowed_extrapolation_is_a_warning_in_the_manifest(files, tmp_path):
+    from exoplore.apps.sample import check_sampling
     from exoplore.optimize.dataset import CoTShardWriter, read_manifest
-    from exoplore.optimize.sampling_app import check_sampling
 
     cfg = _compose("sample", [f"generator={files['gen']}", "n_samples=4", "bounds.kappa=[0,30]",
                               "allow_extrapolation=true", f"dataset_dir={tmp_path / 'ds'}"])
@@ -326,7 +326,7 @@ def test_allowed_extrapolation_is_a_warning_in_the_manifest(files, tmp_path):
 
 
 def test_allowed_extrapolation_of_a_rollout_is_a_warning(files):
-    from exoplore.eval_apps import check_rollout
+    from exoplore.apps.rollout import check_rollout
 
     gen = f"generator={files['gen']}"
     cfg = _compose("rollout", [gen, "kappa=30", "cadence=0.6", "allow_extrapolation=true"])

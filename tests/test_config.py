@@ -9,7 +9,7 @@ import pytest
 import yaml
 from omegaconf import OmegaConf
 
-from exoplore.apps import load_components
+from exoplore.apps.common import load_components
 from exoplore.config import ConfigError, validate
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"

@@ -9,7 +9,8 @@ import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from exoplore.envs import ParamRanges, ParamSampler, make_env
+from exoplore.envs import ParamRanges, ParamSampler
+from exoplore.learn.training_env import make_training_env
 from exoplore.rewards.keys import check_step_td
 from exoplore.sim.reference_gait import phase_rate
 
@@ -29,12 +30,12 @@ def base_cfg(exo: str = "gems", pathology: str = "healthy"):
 
 @pytest.fixture(scope="module")
 def env4():
-    return make_env(base_cfg("gems", "healthy"), num_envs=4)
+    return make_training_env(base_cfg("gems", "healthy"), num_envs=4)
 
 
 @pytest.mark.parametrize("n, exo, pathology", [(1, "gems", "healthy"), (8, "none", "crouch")])
 def test_check_env_specs(n, exo, pathology):
-    env = make_env(base_cfg(exo, pathology), num_envs=n)
+    env = make_training_env(base_cfg(exo, pathology), num_envs=n)
     check_env_specs(env, seed=0)
     assert env.observation_spec["observation"].shape == (n, env.layout.dim) and env.layout.dim == 409
     assert env.action_spec.shape == (n, 26)
@@ -173,7 +174,7 @@ def test_trainer_attributes(env4):
 
 def test_make_env_from_composed_config_and_truncation(compose):
     """The real train.yaml composition builds the env; episodes are truncated at horizon_s."""
-    env = make_env(compose(["env.num_envs=2", "env.horizon_s=0.06"]))
+    env = make_training_env(compose(["env.num_envs=2", "env.horizon_s=0.06"]))
     assert env.batch_size == (2,)
     td = env.reset()
     for step in range(3):

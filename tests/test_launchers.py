@@ -19,11 +19,13 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
+import exoplore.apps.optimize  # noqa: F401  (optimize_schema)
+import exoplore.apps.pws  # noqa: F401  (pws_schema)
+import exoplore.apps.report  # noqa: F401  (report_schema)
+import exoplore.apps.rollout  # noqa: F401  (rollout_schema)
+import exoplore.apps.sample  # noqa: F401  (sample_schema)
+import exoplore.apps.study  # noqa: F401  (study_schema)
 import exoplore.config  # noqa: F401  (train_schema)
-import exoplore.eval_config  # noqa: F401  (pws_schema, rollout_schema)
-import exoplore.optimize.app_config  # noqa: F401  (optimize_schema, study_schema)
-import exoplore.optimize.sampling_app  # noqa: F401  (sample_schema)
-import exoplore.report  # noqa: F401  (report_schema)
 
 torch.set_num_threads(1)
 
@@ -78,15 +80,15 @@ def validate_job(app: str, cfg) -> None:
     """The app's own start-up validation (what it runs before any work)."""
     job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
     if app == "train.py":
-        from exoplore.apps import prepare
+        from exoplore.apps.common import prepare
 
         prepare(job)
     elif app in ("pws.py", "rollout.py", "sample.py"):
-        from exoplore.eval_config import validate_eval
+        from exoplore.apps.generator import validate_eval
 
         validate_eval(job)
     elif app == "optimize.py":
-        from exoplore.optimize.pipeline import check_settings
+        from exoplore.apps.optimize import check_settings
 
         check_settings(OmegaConf.to_container(job, resolve=True))
 

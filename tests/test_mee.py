@@ -52,9 +52,9 @@ def test_muscle_table_from_myolegs(myolegs):
     assert table.num_muscles == 80
     i = table.names.index("soleus_r")
     assert table.f_max[i].item() == pytest.approx(5322.19, rel=1e-5)  # REFERENCE sec. 10 example
-    assert table.l_opt[i].item() == pytest.approx(0.044, abs=5e-4)
+    assert table.l0[i].item() == pytest.approx(0.044, abs=5e-4)
     # m = rho F L0 / sigma with rho = 1059.7 kg/m^3, sigma = 0.25 MPa
-    assert table.mass[i].item() == pytest.approx(1059.7 * 5322.19 * table.l_opt[i].item() / 0.25e6, rel=1e-5)
+    assert table.mass[i].item() == pytest.approx(1059.7 * 5322.19 * table.l0[i].item() / 0.25e6, rel=1e-5)
 
 
 def test_force_length_matches_mujoco(myolegs):
@@ -65,10 +65,12 @@ def test_force_length_matches_mujoco(myolegs):
     mj = np.array([-mujoco.mju_muscleGain(x * l_opt + slack, 0.0, lr, acc0, prm) / prm[2] for x in l_norm])
     ours = M.active_force_length(torch.tensor(l_norm), torch.tensor(prm[4]), torch.tensor(prm[5])).numpy()
     np.testing.assert_allclose(ours, mj, atol=1e-9)
+    # the same function on numpy input (the physics side's muscle gain uses it so)
+    np.testing.assert_allclose(M.active_force_length(l_norm, prm[4], prm[5]), mj, atol=1e-9)
 
 
 # Two muscles: (0) shortening at l = 0.8 L0; (1) lengthening at l = 1.2 L0.
-TWO = dict(f_max=[1000.0, 2000.0], l_opt=[0.1, 0.05], mass=[0.5, 0.4], slow_twitch=[0.5, 0.7],
+TWO = dict(f_max=[1000.0, 2000.0], l0=[0.1, 0.05], mass=[0.5, 0.4], slow_twitch=[0.5, 0.7],
            vmax=[10.0, 10.0], fl_lmin=[0.5, 0.5], fl_lmax=[1.6, 1.6])
 TWO_STATE = dict(activation=[[0.6, 0.3]], excitation=[[0.6, 0.5]], fiber_length=[[0.08, 0.06]],
                  fiber_velocity=[[-0.2, 0.1]], active_force=[[300.0, 500.0]], passive_force=[[0.0, 50.0]])
@@ -165,9 +167,10 @@ def test_batched_physiological_models_on_myolegs(myolegs):
     g = torch.Generator().manual_seed(0)
     n, m = 64, table.num_muscles
     a = torch.rand(n, m, generator=g)
-    length = table.l_opt * (0.6 + 0.8 * torch.rand(n, m, generator=g))
+    l0, f_max = (torch.tensor(x, dtype=torch.float32) for x in (table.l0, table.f_max))
+    length = l0 * (0.6 + 0.8 * torch.rand(n, m, generator=g))
     st = {"activation": a, "excitation": a, "fiber_length": length,
-          "fiber_velocity": 0.2 * (torch.rand(n, m, generator=g) - 0.5), "active_force": a * table.f_max}
+          "fiber_velocity": 0.2 * (torch.rand(n, m, generator=g) - 0.5), "active_force": a * f_max}
     for name in ("bhargava2004", "umberger2010"):
         rate = M.make_metabolic_model(name, table)(st)
         assert rate.shape == (n,) and torch.isfinite(rate).all() and (rate > 0).all()

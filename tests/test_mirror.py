@@ -15,10 +15,10 @@ torch.set_num_threads(1)
 
 @pytest.fixture(scope="module")
 def env():
-    from exoplore.envs import make_env
+    from exoplore.learn.training_env import make_training_env
     from tests.test_env import base_cfg
 
-    return make_env(base_cfg("gems", "healthy"), num_envs=2)
+    return make_training_env(base_cfg("gems", "healthy"), num_envs=2)
 
 
 def random_state(human, rng):

@@ -13,8 +13,8 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from exoplore import hydra_launchers
-from exoplore.hydra_launchers import JOB_STATUS_FILE, ContainedTask, JobFailed
+from exoplore.apps import launchers
+from exoplore.apps.launchers import JOB_STATUS_FILE, ContainedTask, JobFailed
 
 torch.set_num_threads(1)
 
@@ -86,7 +86,7 @@ def test_sweep_with_a_failing_job_finishes_the_others_and_reports(tmp_path):
 # ---------------------------------------------------------------------------- the wrapper itself
 @pytest.fixture
 def job_dir(tmp_path, monkeypatch):
-    monkeypatch.setattr(hydra_launchers, "_output_dir", lambda: tmp_path)
+    monkeypatch.setattr(launchers, "_output_dir", lambda: tmp_path)
     return tmp_path
 
 

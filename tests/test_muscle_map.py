@@ -56,7 +56,7 @@ def rel_err(x, ref):
 
 def test_muscle_table(human):
     t = muscle_table(human)
-    assert len(t) == 80
+    assert t.num_muscles == 80
     i = t.names.index("soleus_r")
     assert t.f_max[i] == pytest.approx(5322.19, abs=0.01)
     # hand computation from soleus_r's raw parameters: range (0.360484, 1.51929),

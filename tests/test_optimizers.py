@@ -204,7 +204,7 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
-    from exoplore.optimize.pipeline import run
+    from exoplore.apps.optimize import run_optimize
     from exoplore.optimize.surrogate import load_surrogate
 
     conf_dir = str(Path(__file__).resolve().parents[1] / "conf")
@@ -222,7 +222,7 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
                 "figure.grid=11",
             ],
         )
-    summary = run(OmegaConf.to_container(cfg, resolve=True), tmp_path)
+    summary = run_optimize(OmegaConf.to_container(cfg, resolve=True), tmp_path)
     for name in (
         "optimum.csv",
         "landscape.png",
@@ -247,4 +247,4 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3"):
         bad = compose("optimize", overrides=["dataset.path=synthetic", "optimizer.name=newton"])
     with pytest.raises(ValueError, match="optimizer: unknown optimiser 'newton'"):  # before any work
-        run(OmegaConf.to_container(bad, resolve=True), tmp_path / "bad")
+        run_optimize(OmegaConf.to_container(bad, resolve=True), tmp_path / "bad")

@@ -12,10 +12,9 @@ import numpy as np
 import pytest
 import torch
 
-from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec
+from exoplore.apps.study import FITS_CSV, GAIN_CSV, GAIN_PNG, pathology_study
+from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec, write_status
 from exoplore.optimize.lhs import DEFAULT_BOUNDS
-from exoplore.optimize.pathology_study import FITS_CSV, GAIN_CSV, GAIN_PNG, pathology_study
-from exoplore.optimize.sampling_app import write_status
 from exoplore.optimize.speed import target_speed
 
 torch.set_num_threads(1)

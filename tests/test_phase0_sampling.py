@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from exoplore.config import ConfigError, Phase0SamplerConfig
-from exoplore.envs import make_env
+from exoplore.learn.training_env import make_training_env
 from tests.test_severity_sampling import BINS, SMALL, make_trainer
 
 torch.set_num_threads(1)
@@ -26,7 +26,7 @@ def test_env_draws_start_phases_from_the_adaptive_sampler(compose):
     cfg = compose(["env.num_envs=4", "env.phase0_sampler.sampling=adaptive", "env.phase0_sampler.bins=10",
                    "env.phase0_sampler.uniform_mix=0.0", "env.phase0_sampler.temperature=0.05", "exo=none",
                    "env.physics_threads=1"])
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     sampler = env.sim.params.phase0_sampler
     assert sampler is not None and (sampler.low, sampler.high, sampler.bins) == (0.0, 1.0, 10)
     # episodes starting in [0.6, 0.7) end after 1 step, all others after 500: that bin takes
@@ -44,7 +44,7 @@ def test_env_draws_start_phases_from_the_adaptive_sampler(compose):
 
 
 def test_uniform_start_phase_has_no_sampler(compose):
-    env = make_env(compose(["env.num_envs=2", "exo=none", "env.physics_threads=1"]))
+    env = make_training_env(compose(["env.num_envs=2", "exo=none", "env.physics_threads=1"]))
     assert env.sim.params.phase0_sampler is None
     env.close()
 

@@ -1,4 +1,4 @@
-"""exoplore.report on hand-built sweep directories: statuses (ok/failed/missing), final metrics,
+"""exoplore.apps.report on hand-built sweep directories: statuses (ok/failed/missing), final metrics,
 curves, the (alpha, beta) PWS table, optimum and HEI tables; numbers computed by hand."""
 
 from __future__ import annotations
@@ -12,7 +12,9 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from exoplore.report import build_report, gather, hei_conditions, label_value, read_scalars
+from exoplore.apps.report import build_report
+from exoplore.apps.report_tables import hei_conditions
+from exoplore.apps.sweeps import gather, label_value, read_scalars
 
 torch.set_num_threads(1)
 

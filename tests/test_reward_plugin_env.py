@@ -2,7 +2,7 @@
 
 import torch
 
-from exoplore.envs import make_env
+from exoplore.learn.training_env import make_training_env
 from exoplore.rewards import keys
 
 
@@ -12,7 +12,7 @@ def test_plugin_reward_is_used_by_the_env(compose):
         "+reward.terms.mine._target_=tests.plugins.my_reward.MyTerm",
         "+reward.terms.mine.weight=0.5", "+reward.terms.mine.scale=3.0",
     ])
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     td = env.rollout(3, break_when_any_done=False)
     mine = td["next", "reward_terms", "mine"]
     v = td["next", *keys.FORWARD_VELOCITY]

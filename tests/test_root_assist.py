@@ -67,13 +67,13 @@ def test_bad_assist_configs_fail_naming_the_value(spec, message):
 
 def test_assist_holds_the_pelvis_in_the_env(compose):
     """A stiff lateral/vertical/orientation servo keeps the zero-residual body nearer its start pose."""
-    from exoplore.envs import make_env
+    from exoplore.learn.training_env import make_training_env
 
     def drift(assist: str) -> float:
         cfg = compose(["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque",
                        f"assist={assist}", "assist.episode_floor=1.0"] if assist != "none" else
                       ["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque"])
-        env = make_env(cfg, num_envs=2, seed=0)
+        env = make_training_env(cfg, num_envs=2, seed=0)
         env.set_params(phase0=0.0, stride=1.0, cadence=1.0)
         td = env.reset()
         start = td["info", "pelvis_pos"].clone()
@@ -87,12 +87,16 @@ def test_assist_holds_the_pelvis_in_the_env(compose):
 
 
 def test_evaluation_envs_never_carry_the_assist(compose):
+    import functools
+
+    from exoplore.config import MCNConfig
+    from exoplore.learn.mcn import make_mcn
     from exoplore.rollout.runner import build_eval_env
 
     cfg = compose(["experiment=smoke", "env.physics_threads=1", "assist=root_spring"])
 
-    class Gen:  # the evaluation env needs only the generator's MCN
-        mcn = None
+    class Gen:  # the evaluation env needs only the generator's MCN (here a fresh one)
+        mcn = staticmethod(functools.partial(make_mcn, MCNConfig()))
 
     env = build_eval_env(Gen(), cfg, batch=2, horizon_s=2.0, seed=0)
     assert isinstance(env.sim.assist, NoAssist)
@@ -101,12 +105,12 @@ def test_evaluation_envs_never_carry_the_assist(compose):
 
 
 def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
-    from exoplore.envs import make_env
     from exoplore.learn.trainer import Trainer
+    from exoplore.learn.training_env import make_training_env
 
     cfg = compose(["experiment=smoke", "exo=none", "env.physics_threads=1", "assist=root_spring",
                    "assist.length_frac=0.01", "assist.min_interval=1", "assist.decay=0.5", "logger=none"])
-    env = make_env(cfg)
+    env = make_training_env(cfg)
     trainer = Trainer(cfg, env, tmp_path, progress=False)
     m1 = trainer.step()
     m2 = trainer.step()

@@ -10,6 +10,7 @@ from omegaconf import OmegaConf
 from exoplore.envs import make_env
 from exoplore.learn.export import export_generator, load_generator
 from exoplore.learn.posenet import make_posenet
+from exoplore.learn.training_env import make_training_env
 from exoplore.rollout.runner import RolloutOptions, normalize_samples, rollout
 
 torch.set_num_threads(1)
@@ -19,7 +20,7 @@ OPTS = RolloutOptions(skip_time=0.0, skip_cycles=0, n_cycles=2, max_duration_dev
 def make_generator(cfg, path):
     """An untrained generator exported like the trainer does (config stored in meta)."""
     torch.manual_seed(0)  # the same untrained weights every run
-    env = make_env(cfg, num_envs=1)
+    env = make_training_env(cfg, num_envs=1)
     net = make_posenet(env.layout.dim, env.action_spec, cfg.ppo, env.upper_body_action_mask)
     export_generator(path, net.actor, env.mcn, net.normalizer, {"config": OmegaConf.to_yaml(cfg)})
     env.close()
@@ -106,8 +107,10 @@ def test_deterministic_and_batch_independent(setup, result):
     pairs = ((again.trajectories[0], result.trajectories[2]), (again.trajectories[1], result.trajectories[0]))
     for a, b in pairs:
         assert a.n_samples == b.n_samples
-        np.testing.assert_array_equal(a.joint_angles, b.joint_angles)
-        np.testing.assert_array_equal(a.metabolic_power, b.metabolic_power)
+        # equal up to float32 rounding: the networks' matmul kernels may round differently for
+        # another batch shape on some CPUs (seen: 3e-8 rad after 1.5 s)
+        np.testing.assert_allclose(a.joint_angles, b.joint_angles, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(a.metabolic_power, b.metabolic_power, rtol=1e-5, atol=1e-6)
 
 
 def test_durations_and_sample_checks():

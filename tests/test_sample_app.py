@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 import torch
 
-import exoplore.optimize.sampling_app as app
-from exoplore.optimize.dataset import DatasetSpec, done_indices, load_dataset, shard_paths
+import exoplore.apps.sample as app
+from exoplore.optimize.dataset import DatasetSpec, done_indices, load_dataset, read_status, shard_paths
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, latin_hypercube
 from exoplore.optimize.speed import target_speed
 
@@ -141,7 +141,7 @@ def test_cot_rows_land_on_their_index_and_failures_are_counted_by_reason(generat
     assert summary["failures"] == {k: int(v) for k, v in (("unstable", fell.sum()),
                                                            ("too_few_cycles", few.sum())) if v}
     assert summary["n_failed"] == int((~ok).sum()) and summary["n_valid"] == int(ok.sum())
-    status = app.read_status(tmp_path / "ds")
+    status = read_status(tmp_path / "ds")
     np.testing.assert_allclose(status["cot_cv"][ok], 0.01 * stride[ok])
     assert json.loads((tmp_path / "ds" / "sample_summary.json").read_text())["n_done"] == n
 
@@ -151,7 +151,7 @@ def test_a_status_file_without_its_shard_is_ignored(generator_path, tmp_path):
     app.run_sampling(cfg, tmp_path / "run", rollout_fn=fake_rollout)
     # as if killed between the status file and the shard of a batch: its samples are not done
     (tmp_path / "shard-000000004-000000007.npz").unlink()
-    assert app.read_status(tmp_path)["index"].tolist() == [0, 1, 2, 3]
+    assert read_status(tmp_path)["index"].tolist() == [0, 1, 2, 3]
     assert app.dataset_counts(tmp_path, 8)["n_missing"] == 4
 
 

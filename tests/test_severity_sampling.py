@@ -13,6 +13,7 @@ from torchrl.data import Unbounded
 
 from exoplore.learn.checkpoint import list_checkpoints, read_checkpoint
 from exoplore.learn.trainer import Trainer
+from exoplore.learn.training_env import make_training_env
 from exoplore.pathology.sampler import SeveritySampler
 from tests.envs_stub import PointMassGaitEnv, make_stub_env
 from tests.test_trainer import TINY
@@ -188,10 +189,9 @@ def test_checkpoint_round_trips_the_sampler_state(compose, tmp_path):
 
 def test_one_iteration_on_the_real_gait_env_with_crouch(compose, tmp_path):
     """The real env's key contract: its sampler is found, fed the episodes' severities, checkpointed."""
-    envs = pytest.importorskip("exoplore.envs")
     cfg = compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1",
                    "pathology=crouch"])
-    trainer = Trainer(cfg, envs.make_env(cfg), tmp_path, progress=False)
+    trainer = Trainer(cfg, make_training_env(cfg), tmp_path, progress=False)
     sampler = trainer.severity_sampler
     assert sampler is trainer.base_env.sim.params.severity_sampler and sampler.mode == "adaptive"
     assert not sampler.bin_seen.any()

@@ -21,6 +21,7 @@ from exoplore.config import ConfigError
 from exoplore.learn.checkpoint import list_checkpoints
 from exoplore.learn.export import load_generator
 from exoplore.learn.trainer import Trainer, run
+from exoplore.learn.training_env import make_training_env
 from tests.envs_stub import OBS_DIM, make_stub_env
 
 torch.set_num_threads(1)
@@ -329,9 +330,8 @@ def test_sigterm_stops_after_the_iteration_with_a_checkpoint_and_the_export(comp
 
 def test_one_iteration_on_the_real_gait_env(compose, tmp_path):
     """The trainer against the real env's key contract (smoke sizes, one iteration)."""
-    envs = pytest.importorskip("exoplore.envs")
     cfg = compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1"])
-    trainer = Trainer(cfg, envs.make_env(cfg), tmp_path, progress=False)
+    trainer = Trainer(cfg, make_training_env(cfg), tmp_path, progress=False)
     mcn0 = params(trainer.mcn)
     metrics = trainer.step()
     trainer.close()

@@ -5,6 +5,7 @@ control_hz: 50
 horizon_s: 40.0
 fall_height: 0.7
 physics_threads: auto  # MuJoCo batch threads: auto = one per core of this machine
+# Gait-parameter ranges (also sample.py's default design box: conf/sample.yaml bounds).
 stride_ratio: [0.2, 1.4]
 cadence_ratio: [0.7, 1.4]
 action_scale: 0.04

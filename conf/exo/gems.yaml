@@ -1,5 +1,6 @@
 # Samsung GEMS hip exoskeleton, delayed output feedback (REFERENCE sec. 2).
-# kappa in Nm (tau = kappa * u(t - dt)); the samplers draw from these ranges.
+# kappa in Nm (tau = kappa * u(t - dt)); the samplers draw from these ranges (training, and
+# sample.py's default design box: conf/sample.yaml bounds).
 enabled: true
 gain_nm: [0.0, 21.0]
 delay_s: [0.0, 0.5]

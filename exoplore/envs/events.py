@@ -9,7 +9,7 @@ commanded step length.
 Definitions (ours where the paper is silent):
 
 - heel strike of foot k: a rising edge of its contact, at least ``min_interval`` after the
-  previous strike of that foot (:class:`exoplore.rollout.cycles.HeelStrikeDetector`); the
+  previous strike of that foot (:class:`exoplore.sim.heel_strikes.HeelStrikeDetector`); the
   contact state at reset only initialises the detector;
 - ``foot_target`` of a foot: the other (stance) heel + ``step_length`` along the heading and
   ``step_width`` (the lateral distance between the heels) sideways, to the left for the left
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from exoplore.rollout.cycles import HeelStrikeDetector
+from exoplore.sim.heel_strikes import HeelStrikeDetector
 
 LATERAL_SIGN = np.array([-1.0, 1.0])  # right foot sits at -y, left at +y
 

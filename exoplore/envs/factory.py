@@ -2,21 +2,28 @@
 
 Reads ``cfg.env`` (EnvConfig), ``cfg.model`` (ModelConfig), ``cfg.exo`` (ExoConfig; absent =
 the schema defaults), ``cfg.reward`` (RewardComposer), ``cfg.mee`` (metabolic model),
-``cfg.pathology`` (preset + severity sampler; absent = healthy), ``cfg.mcn`` (MCN widths when
-no MCN is passed) and ``cfg.seed``. Plain dicts and dataclasses work as well as DictConfigs.
+``cfg.pathology`` (preset + severity sampler; absent = healthy) and ``cfg.seed``. Plain dicts
+and dataclasses work as well as DictConfigs. The MCN comes from the caller (a trained one, or a
+factory for a fresh one: :func:`exoplore.learn.training_env.make_training_env`), so this layer
+never imports the learning code that sits above it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import EnvConfig, ExoConfig, MCNConfig, ModelConfig, Phase0SamplerConfig, resolve_threads
+import exoplore.mee as mee_pkg
+import exoplore.pathology as pathology_pkg
+import exoplore.rewards  # noqa: F401  (registers the reward terms)
+from exoplore.config import EnvConfig, ExoConfig, ModelConfig, Phase0SamplerConfig, resolve_threads
 from exoplore.envs.gait_env import PHASE0_SEED_OFFSET, GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
+from exoplore.pathology.sampler import SeveritySampler
+from exoplore.rewards.compose import RewardComposer
 from exoplore.sim.balance import make_balance
 from exoplore.sim.model import build_model
 from exoplore.sim.physics import DEFAULT_FIELDS, BatchBackend
@@ -52,8 +59,6 @@ def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
     cfg = _as(cfg, Phase0SamplerConfig)
     if cfg.sampling == "uniform":
         return None
-    from exoplore.pathology.sampler import SeveritySampler
-
     return SeveritySampler(0.0, 1.0, mode="adaptive", bins=cfg.bins, temperature=cfg.temperature,
                            uniform_mix=cfg.uniform_mix, ema=cfg.ema, seed=seed + PHASE0_SEED_OFFSET,
                            key="env.phase0_sampler")
@@ -61,21 +66,18 @@ def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
 
 def make_env(
     cfg: Any,
-    mcn: torch.nn.Module | None = None,
+    mcn: torch.nn.Module | Callable[[torch.Tensor, int], torch.nn.Module],
     device: str | torch.device = "cpu",
     num_envs: int | None = None,
     seed: int | None = None,
 ) -> GaitEnv:
     """Build model, physics backend (``env.physics_threads``), controllers, reward composer,
     metabolic model and pathology, and the :class:`GaitEnv` over ``env.num_envs`` sims
-    (``num_envs`` overrides it). ``mcn``: the MCN module (``mcn(A, tau_active) -> a``);
-    default: a fresh one from ``cfg.mcn`` (:func:`exoplore.learn.mcn.make_mcn`)."""
-    import exoplore.mee as mee_pkg
-    import exoplore.pathology as pathology_pkg
-    import exoplore.rewards  # noqa: F401  (registers the reward terms)
-    from exoplore.learn.mcn import make_mcn
-    from exoplore.rewards.compose import RewardComposer
-
+    (``num_envs`` overrides it). ``mcn``: the MCN module (``mcn(A, tau_active) -> a``), or a
+    factory ``mcn(related_rows, n_leg_dofs) -> module`` for a fresh one sized to this body."""
+    if mcn is None:
+        raise TypeError("make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "
+                        "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)")
     env_cfg = _as(_get(cfg, "env"), EnvConfig)
     model_cfg = _as(_get(cfg, "model"), ModelConfig)
     if not model_cfg.kp:  # no model group composed: the stable-PD module's documented gains
@@ -123,12 +125,8 @@ def make_env(
         phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
         seed=seed,
     )
-    if mcn is None:
-        mcn = make_mcn(
-            _as(_get(cfg, "mcn"), MCNConfig),
-            torch.as_tensor(sim.related_rows, dtype=torch.long),
-            len(sim.leg_dofs),
-        )
+    if not isinstance(mcn, torch.nn.Module):
+        mcn = mcn(torch.as_tensor(sim.related_rows, dtype=torch.long), len(sim.leg_dofs))
     mcn = mcn.to(device)
     return GaitEnv(
         sim,

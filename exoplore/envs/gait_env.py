@@ -56,6 +56,7 @@ PHASE0_SEED_OFFSET = 7  # the start-phase sampler's stream differs from the seve
 HEAD = OBS_BODIES.index("head")
 FEET = (OBS_BODIES.index("calcn_r"), OBS_BODIES.index("calcn_l"))
 PELVIS = OBS_BODIES.index("pelvis")
+TORSO = OBS_BODIES.index("torso")
 EXTRA_INFO = {  # key -> (per-sim shape, dtype)
     "step_length": ((), torch.float32),
     "cycle_count": ((), torch.int64),
@@ -83,6 +84,12 @@ EXTRA_INFO = {  # key -> (per-sim shape, dtype)
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def _info_tensor(value, dtype: torch.dtype) -> torch.Tensor:
+    """``value`` as a tensor of ``dtype``, non-finite entries zeroed (bools as they are)."""
+    value = np.asarray(value)
+    return torch.as_tensor(value if value.dtype == bool else np.nan_to_num(value)).to(dtype)
 
 
 class GaitEnv(EnvBase):
@@ -123,10 +130,12 @@ class GaitEnv(EnvBase):
         mask[[i for i, name in enumerate(sim.pd_names) if name in sim.human.upper_joint_names]] = True
         mask[-1] = True  # the phase increment: impl noise 0.5 on every dim but the legs'
         self.upper_body_action_mask = torch.as_tensor(mask)
-        sim.activation_fn = self._activations
-        if mee_model is not None:
-            sim.mee_fn = self._mee
-            sim.mee_keys = tuple(getattr(mee_model, "in_keys", ("activation",))) or ("activation",)
+        # the sim calls the env's torch models (these read self.mcn and self.device at each call)
+        if mee_model is None:
+            sim.connect(self._activations, sim.mee_fn, sim.mee_keys)
+        else:
+            mee_keys = tuple(getattr(mee_model, "in_keys", ("activation",))) or ("activation",)
+            sim.connect(self._activations, self._mee, mee_keys)
         self._prev_vel = np.zeros((n, 3, 3))  # head linear, head angular, pelvis linear
         self._mirrored = np.zeros(n, bool)
         self._last_td: TensorDict | None = None
@@ -221,120 +230,144 @@ class GaitEnv(EnvBase):
 
     # ------------------------------------------------------------------ observation + info
     def _observe(self, step_out: dict | None, reset_ids: np.ndarray | None) -> tuple[TensorDict, np.ndarray]:
-        s, n = self.sim, self.num_envs
-        kin = s.kinematics()
-        root_pos, root_rot = kin["pos"][:, 0], kin["rot"][:, 0]
-        heading = heading_rotation(root_rot)[:, :2, 0]
+        """Observation and info after a control step (``step_out``: the sim's outputs) or after
+        the reset of ``reset_ids``, and which sims failed (fell or went unstable)."""
+        kin = self.sim.kinematics()
+        heading = heading_rotation(kin["rot"][:, 0])[:, :2, 0]
+        ev = self._gait_events(kin, heading, reset_ids)
+        mirrored = np.mod(self.sim.phase, 1.0) >= 0.5
+        obs = self._observation(kin, ev, mirrored)
+        self._mirrored = mirrored
+        out = step_out or {}
+        reward_inputs = self._reward_inputs(kin, ev, heading, out)
+        extra = self._extra_info(kin, ev, mirrored, out)
+        info = {name: value for (_, name), value in reward_inputs.items()} | extra
+        return self._as_tensordict(obs, info), extra["fall"] | extra["unstable"]
+
+    def _gait_events(self, kin: dict, heading: np.ndarray, reset_ids: np.ndarray | None) -> dict:
+        """This step's gait events (exoplore/envs/events.py); after a reset, the restarted state."""
+        s, e = self.sim, self.events
         step_len = s.step_length()
-        if reset_ids is not None:
-            self.events.reset(
-                reset_ids,
-                s.time[reset_ids],
-                kin["heel"][reset_ids],
-                kin["com"][reset_ids, :2],
-                heading[reset_ids],
-                step_len[reset_ids],
-                s.target_velocity()[reset_ids],
-            )
-            self._prev_vel[reset_ids] = self._velocities(kin)[reset_ids]
-            e = self.events
-            ev = {
-                "heel_strike": np.zeros((n, 2), bool),
-                "foot_pos": e.foot_pos.copy(),
-                "foot_target": e.foot_target.copy(),
-                "step_length": e.step_length.copy(),
-                "step_error": e.step_error.copy(),
-                "forward_velocity": e.forward_velocity.copy(),
-                "lateral_velocity": e.lateral_velocity.copy(),
-                "cycle_count": e.cycle_count.copy(),
-                "cycle_complete": e.cycle_complete(),
-                "next_foot_target": foot_targets(kin["heel"], heading, step_len, s.step_width),
-            }
-        else:
-            ev = self.events.update(s.time, kin["heel"], kin["contact"], kin["com"][:, :2], heading, step_len)
-        cyc = np.mod(s.phase, 1.0)
-        mirrored = cyc >= 0.5
+        if reset_ids is None:
+            return e.update(s.time, kin["heel"], kin["contact"], kin["com"][:, :2], heading, step_len)
+        e.reset(
+            reset_ids,
+            s.time[reset_ids],
+            kin["heel"][reset_ids],
+            kin["com"][reset_ids, :2],
+            heading[reset_ids],
+            step_len[reset_ids],
+            s.target_velocity()[reset_ids],
+        )
+        self._prev_vel[reset_ids] = self._velocities(kin)[reset_ids]
+        return {
+            "heel_strike": np.zeros((self.num_envs, 2), bool),
+            "foot_pos": e.foot_pos.copy(),
+            "foot_target": e.foot_target.copy(),
+            "step_length": e.step_length.copy(),
+            "step_error": e.step_error.copy(),
+            "forward_velocity": e.forward_velocity.copy(),
+            "lateral_velocity": e.lateral_velocity.copy(),
+            "cycle_count": e.cycle_count.copy(),
+            "cycle_complete": e.cycle_complete(),
+            "next_foot_target": foot_targets(kin["heel"], heading, step_len, s.step_width),
+        }
+
+    def _observation(self, kin: dict, ev: dict, mirrored: np.ndarray) -> np.ndarray:
+        """The policy's observation (N, 409) (exoplore/envs/observation.py), mirrored where asked."""
+        s, n = self.sim, self.num_envs
         next_side = np.where(mirrored, 0, 1)  # left strikes next in the first half of the cycle
-        next_target = ev["next_foot_target"][np.arange(n), next_side]
-        rate = s.rate()
-        phases = np.stack([s.phase, s.clock, s.phase + rate * s.dt_control], axis=1)
         bounds = s.muscle_bounds()
-        hist = s.exo.history() if s.exo is not None else np.zeros((n, 2, self.layout.exo_lags))
-        obs = self.layout.build(
-            root_pos=root_pos,
-            root_rot=root_rot,
+        return self.layout.build(
+            root_pos=kin["pos"][:, 0],
+            root_rot=kin["rot"][:, 0],
             body_pos=kin["pos"],
             body_rot=kin["rot"],
             body_lin_vel=kin["lin_vel"],
             body_ang_vel=kin["ang_vel"],
-            foot_target=next_target,
+            foot_target=ev["next_foot_target"][np.arange(n), next_side],
             foot_contact=kin["contact"].astype(float),
             target_velocity=s.target_velocity(),
-            phases=phases,
+            phases=np.stack([s.phase, s.clock, s.phase + s.rate() * s.dt_control], axis=1),
             pathology=self._pathology_obs(),
             passive_torque=bounds["passive"],
             torque_min=bounds["min"],
             torque_max=bounds["max"],
-            exo_history=hist,
+            exo_history=s.exo.history() if s.exo is not None else np.zeros((n, 2, self.layout.exo_lags)),
             mirrored=mirrored,
         )
-        self._mirrored = mirrored
 
-        # head (accelerations = velocity changes over the control step) and sway
+    def _reward_inputs(self, kin: dict, ev: dict, heading: np.ndarray, out: dict) -> dict:
+        """The reward contract, keyed by the constants of exoplore/rewards/keys.py."""
+        s, n = self.sim, self.num_envs
+        head_angle, head_rel_acc, head_ang_acc = self._head_motion(kin, heading)
+        stance = s.expected_stance(np.mod(s.phase, 1.0))
+        q_ref = s.reference.pose(s.phase)
+        zeros = np.zeros(n)
+        return {
+            keys.FOOT_POS: ev["foot_pos"],
+            keys.FOOT_TARGET: ev["foot_target"],
+            keys.STEP_ERROR: ev["step_error"],
+            keys.TARGET_STRIDE: 2.0 * s.step_length(),
+            keys.CONTACT_MISMATCH: (kin["contact"] != stance).any(1),
+            keys.FORWARD_VELOCITY: ev["forward_velocity"],
+            keys.LATERAL_VELOCITY: ev["lateral_velocity"],
+            keys.TARGET_VELOCITY: s.target_velocity(),
+            keys.HEAD_ANGLE: head_angle,
+            keys.HEAD_REL_ACC: head_rel_acc,
+            keys.HEAD_ANG_ACC: head_ang_acc,
+            keys.CYCLE_COMPLETE: ev["cycle_complete"],
+            keys.BODY_ANGLE: self._sway_angles(kin["rot"], heading),
+            keys.BODY_ANGLE_REF: np.zeros((n, 3)),
+            keys.ARM_Q: kin["pd_q"][:, s.arm_pd],
+            keys.ARM_Q_REF: q_ref[:, s.arm_pd],
+            keys.MEE_RATE: out.get("mee_rate", zeros),
+            keys.EXO_POWER: out.get("exo_power", np.zeros((n, 2))),
+            keys.EXO_GAIN: s.value["kappa"] if s.exo_on else zeros,
+        }
+
+    def _head_motion(self, kin: dict, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Head angle, head-minus-pelvis linear acceleration in the heading frame (lateral,
+        vertical, forward) and the head's angular acceleration magnitude; the accelerations are
+        the velocity changes over the control step."""
         head_rot = kin["rot"][:, HEAD]
         head_angle = np.arccos(np.clip((np.trace(head_rot, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
         vel = self._velocities(kin)
-        acc = (vel - self._prev_vel) / s.dt_control
+        acc = (vel - self._prev_vel) / self.sim.dt_control
         self._prev_vel = vel
         rel = acc[:, 0] - acc[:, 2]  # head minus pelvis, world frame
         hx, hy = heading[:, 0], heading[:, 1]
         lateral, forward = hx * rel[:, 1] - hy * rel[:, 0], hx * rel[:, 0] + hy * rel[:, 1]
-        head_rel_acc = np.stack([lateral, rel[:, 2], forward], 1)
-        head_ang_acc = np.linalg.norm(acc[:, 1], axis=1)
-        stance = s.expected_stance(cyc)
-        rot = kin["rot"]
-        pelvis_roll = np.arctan2(rot[:, 0, 2, 1], rot[:, 0, 2, 2])
-        torso_roll = np.arctan2(
-            rot[:, OBS_BODIES.index("torso"), 2, 1], rot[:, OBS_BODIES.index("torso"), 2, 2]
-        )
+        return head_angle, np.stack([lateral, rel[:, 2], forward], 1), np.linalg.norm(acc[:, 1], axis=1)
+
+    @staticmethod
+    def _sway_angles(rot: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """(N, 3) in keys.SWAY_BODIES order: pelvis and torso roll, and the yaw of the foot
+        turned furthest from the heading."""
+        pelvis_roll = np.arctan2(rot[:, PELVIS, 2, 1], rot[:, PELVIS, 2, 2])
+        torso_roll = np.arctan2(rot[:, TORSO, 2, 1], rot[:, TORSO, 2, 2])
         yaw = np.arctan2(heading[:, 1], heading[:, 0])
         foot_yaw = _wrap(
             np.stack([np.arctan2(rot[:, f, 1, 0], rot[:, f, 0, 0]) for f in FEET], 1) - yaw[:, None]
         )
         foot_yaw = np.take_along_axis(foot_yaw, np.abs(foot_yaw).argmax(1)[:, None], 1)[:, 0]
-        q_ref = s.reference.pose(s.phase)
-        out = step_out or {}
-        zeros = np.zeros(n)
-        info = {
-            "foot_pos": ev["foot_pos"],
-            "foot_target": ev["foot_target"],
-            "step_error": ev["step_error"],
-            "target_stride": 2.0 * step_len,
-            "contact_mismatch": (kin["contact"] != stance).any(1),
-            "forward_velocity": ev["forward_velocity"],
-            "lateral_velocity": ev["lateral_velocity"],
-            "target_velocity": s.target_velocity(),
-            "head_angle": head_angle,
-            "head_rel_acc": head_rel_acc,
-            "head_ang_acc": head_ang_acc,
-            "cycle_complete": ev["cycle_complete"],
-            "body_angle": np.stack([pelvis_roll, torso_roll, foot_yaw], 1),
-            "body_angle_ref": np.zeros((n, 3)),
-            "arm_q": kin["pd_q"][:, s.arm_pd],
-            "arm_q_ref": q_ref[:, s.arm_pd],
-            "mee_rate": out.get("mee_rate", zeros),
-            "exo_power": out.get("exo_power", np.zeros((n, 2))),
-            "exo_gain": s.value["kappa"] if s.exo_on else zeros,
+        return np.stack([pelvis_roll, torso_roll, foot_yaw], 1)
+
+    def _extra_info(self, kin: dict, ev: dict, mirrored: np.ndarray, out: dict) -> dict[str, np.ndarray]:
+        """The info keys beyond the reward contract (EXTRA_INFO; the module docstring's table)."""
+        s, value = self.sim, self.sim.value
+        root_pos = kin["pos"][:, 0]
+        return {
             "step_length": ev["step_length"],
             "cycle_count": ev["cycle_count"],
             "heel_strike": ev["heel_strike"],
             "foot_contact": kin["contact"],
             "exo_torque": s.exo_torque,
-            "exo_delay": s.value["delay"],
-            "stride_ratio": s.value["stride"],
-            "cadence_ratio": s.value["cadence"],
-            "severity": s.value["severity"],
-            "phase0": s.value["phase0"],
+            "exo_delay": value["delay"],
+            "stride_ratio": value["stride"],
+            "cadence_ratio": value["cadence"],
+            "severity": value["severity"],
+            "phase0": value["phase0"],
             "phase": s.phase,
             "mirrored": mirrored,
             "time": s.time,
@@ -344,21 +377,16 @@ class GaitEnv(EnvBase):
             "joint_angles": kin["pd_q"],
             "activations": s.last_activation,
             "fall": root_pos[:, 2] < self.fall_height,
-            "unstable": out.get("unstable", np.zeros(n, bool)),
+            "unstable": out.get("unstable", np.zeros(self.num_envs, bool)),
             "root_assist": s.root_assist_level(),
         }
-        spec = self.observation_spec["info"]
-        info_td = TensorDict(
-            {
-                k: torch.as_tensor(
-                    np.nan_to_num(np.asarray(v)) if np.asarray(v).dtype != bool else np.asarray(v)
-                ).to(spec[k].dtype)
-                for k, v in info.items()
-            },
-            batch_size=[n],
-        )
-        td = TensorDict({"observation": torch.as_tensor(np.nan_to_num(obs)), "info": info_td}, batch_size=[n])
-        return td, info["fall"] | info["unstable"]
+
+    def _as_tensordict(self, obs: np.ndarray, info: dict[str, np.ndarray]) -> TensorDict:
+        """Observation and info as tensors (info in its spec's dtypes), non-finite values zeroed."""
+        n, spec = self.num_envs, self.observation_spec["info"]
+        info_td = TensorDict({k: _info_tensor(v, spec[k].dtype) for k, v in info.items()}, batch_size=[n])
+        obs_t = torch.as_tensor(np.nan_to_num(obs))
+        return TensorDict({"observation": obs_t, "info": info_td}, batch_size=[n])
 
     @staticmethod
     def _velocities(kin: dict) -> np.ndarray:
@@ -378,13 +406,8 @@ class GaitEnv(EnvBase):
                 {"A": torch.zeros(n, nl, nm), "b": torch.zeros(n, nl), "tau_mcn": torch.zeros(n, nl)},
                 batch_size=[n],
             )
-        return TensorDict(
-            {
-                k_out: torch.as_tensor(out[k], dtype=torch.float32)
-                for k, k_out in (("A", "A"), ("b", "b"), ("tau_mcn", "tau_mcn"))
-            },
-            batch_size=[n],
-        )
+        return TensorDict({k: torch.as_tensor(out[k], dtype=torch.float32) for k in ("A", "b", "tau_mcn")},
+                          batch_size=[n])
 
     # ------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:

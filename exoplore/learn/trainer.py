@@ -48,7 +48,8 @@ from exoplore.learn.mcn_trainer import TUPLE_KEYS, MCNTrainer
 from exoplore.learn.posenet import make_posenet
 from exoplore.learn.ppo import make_ppo
 from exoplore.learn.resume import CHECKPOINT_DIR, GENERATOR_FILE, ResumePoint, find_init, find_resume
-from exoplore.tracking import truncate_scalar_logs
+from exoplore.learn.training_env import make_training_env
+from exoplore.tracking import Tracker, sweep_group, truncate_scalar_logs
 
 log = logging.getLogger(__name__)
 
@@ -476,15 +477,14 @@ def run(cfg: DictConfig, run_dir: str | Path, env_factory: Callable[[DictConfig]
         progress: bool = True, resume: ResumePoint | None | object = FIND) -> Path:
     """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path.
 
-    ``env_factory(cfg) -> env`` builds the batched env (default: ``exoplore.envs.make_env``).
+    ``env_factory(cfg) -> env`` builds the batched env (default:
+    :func:`exoplore.learn.training_env.make_training_env`, a fresh MCN).
     Metrics go to an :class:`exoplore.tracking.Tracker` built from ``cfg.logger``. The resume
     checks (:func:`exoplore.learn.resume.find_resume`) run first, before the env is built,
     unless the caller ran them and passes their ``resume``.
     """
-    from exoplore.tracking import Tracker, sweep_group
-
     if env_factory is None:
-        from exoplore.envs import make_env as env_factory
+        env_factory = make_training_env
     run_dir = Path(run_dir)
     if resume is FIND:
         resume = find_resume(cfg, run_dir)

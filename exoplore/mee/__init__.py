@@ -11,13 +11,17 @@ from typing import Any
 
 from exoplore.config import GROUP_VALIDATORS
 from exoplore.mee.alpha_beta import AlphaBetaMEE
-from exoplore.mee.base import METABOLIC_MODELS, STATE_KEYS, MetabolicModel, active_force_length
+from exoplore.mee.base import METABOLIC_MODELS, STATE_KEYS, MetabolicModel
 from exoplore.mee.bhargava2004 import Bhargava2004MEE
 from exoplore.mee.sum_squared import SumSquaredMEE
-from exoplore.mee.table import MuscleTable, max_isometric_force, muscle_geometry
 from exoplore.mee.umberger2010 import Umberger2010MEE
-from exoplore.registry import build
-from exoplore.rewards.base import check_options, resolve_factory
+from exoplore.registry import build, check_options, resolve_factory
+from exoplore.sim.muscle_geometry import (
+    MuscleTable,
+    active_force_length,
+    max_isometric_force,
+    muscle_geometry,
+)
 
 
 def make_metabolic_model(cfg: Mapping[str, Any] | str, muscles: MuscleTable) -> MetabolicModel:

@@ -1,6 +1,6 @@
-"""Metabolic-model interface, the ``METABOLIC_MODELS`` family and shared muscle curves.
+"""Metabolic-model interface and the ``METABOLIC_MODELS`` family.
 
-A model is built with a :class:`~exoplore.mee.table.MuscleTable` (``muscles=``) plus its
+A model is built with a :class:`~exoplore.sim.muscle_geometry.MuscleTable` (``muscles=``) plus its
 constants, and called on a batch of muscle states, a dict or TensorDict of ``[N, M]`` float
 tensors keyed by the names below; it returns the whole-body rate ``[N]`` (``per_muscle``
 gives ``[N, M]``). The env averages the rate over a control step into
@@ -14,8 +14,8 @@ from collections.abc import Mapping
 import torch
 
 from exoplore.config import ConfigError
-from exoplore.mee.table import MuscleTable
 from exoplore.registry import Registry
+from exoplore.sim.muscle_geometry import MuscleTable
 
 METABOLIC_MODELS: Registry[type[MetabolicModel]] = Registry("metabolic model")
 
@@ -28,9 +28,6 @@ ACTIVE_FORCE = "active_force"  # N, contractile-element force (>= 0)
 PASSIVE_FORCE = "passive_force"  # N, parallel-elastic force (>= 0)
 STATE_KEYS = (ACTIVATION, EXCITATION, FIBER_LENGTH, FIBER_VELOCITY, ACTIVE_FORCE, PASSIVE_FORCE)
 
-_MINVAL = 1e-15  # MuJoCo's mjMINVAL
-
-
 class MetabolicModel(torch.nn.Module):
     """Base: holds the muscle table as buffers; subclasses implement ``per_muscle``."""
 
@@ -41,8 +38,10 @@ class MetabolicModel(torch.nn.Module):
         super().__init__()
         if not isinstance(muscles, MuscleTable):
             raise TypeError(f"muscles must be a MuscleTable, got {type(muscles).__name__}")
-        for key in ("f_max", "l_opt", "mass", "slow_twitch", "vmax", "fl_lmin", "fl_lmax"):
-            self.register_buffer(key, getattr(muscles, key).clone(), persistent=False)
+        # float32 copies, moved with the module; models cast them to the state's dtype
+        for key in ("f_max", "l0", "mass", "slow_twitch", "vmax", "fl_lmin", "fl_lmax"):
+            value = torch.tensor(getattr(muscles, key), dtype=torch.float32)
+            self.register_buffer(key, value, persistent=False)
         self.muscle_names = muscles.names
 
     def per_muscle(self, state: Mapping[str, torch.Tensor]) -> torch.Tensor:  # pragma: no cover
@@ -57,18 +56,6 @@ class MetabolicModel(torch.nn.Module):
         except KeyError:
             raise KeyError(f"{type(self).__name__} needs muscle state '{key}' "
                            f"(needs: {', '.join(self.in_keys)}; see exoplore/mee/base.py)") from None
-
-
-def active_force_length(l_norm: torch.Tensor, lmin: torch.Tensor, lmax: torch.Tensor) -> torch.Tensor:
-    """MuJoCo's active force-length multiplier (mju_muscleGainLength): 4 quadratic pieces, 1 at L0."""
-    a, b = 0.5 * (lmin + 1.0), 0.5 * (1.0 + lmax)
-    rising = 0.5 * torch.square((l_norm - lmin) / torch.clamp(a - lmin, min=_MINVAL))
-    top_low = 1.0 - 0.5 * torch.square((1.0 - l_norm) / torch.clamp(1.0 - a, min=_MINVAL))
-    top_high = 1.0 - 0.5 * torch.square((l_norm - 1.0) / torch.clamp(b - 1.0, min=_MINVAL))
-    falling = 0.5 * torch.square((lmax - l_norm) / torch.clamp(lmax - b, min=_MINVAL))
-    out = torch.where(l_norm <= a, rising,
-                      torch.where(l_norm <= 1.0, top_low, torch.where(l_norm <= b, top_high, falling)))
-    return torch.where((l_norm < lmin) | (l_norm > lmax), torch.zeros_like(out), out)
 
 
 def cot_unit(name: str) -> str:

@@ -31,10 +31,9 @@ from exoplore.mee.base import (
     FIBER_VELOCITY,
     METABOLIC_MODELS,
     MetabolicModel,
-    active_force_length,
     check_nonneg,
 )
-from exoplore.mee.table import MuscleTable
+from exoplore.sim.muscle_geometry import MuscleTable, active_force_length
 
 
 def maintenance_length_dependence(l_norm: torch.Tensor) -> torch.Tensor:
@@ -66,7 +65,7 @@ class Bhargava2004MEE(MetabolicModel):
         a, u = self.read(state, ACTIVATION), self.read(state, EXCITATION)
         v, f_ce = self.read(state, FIBER_VELOCITY), self.read(state, ACTIVE_FORCE)
         mass, r = self.mass.to(a), self.slow_twitch.to(a)
-        l_norm = self.read(state, FIBER_LENGTH) / self.l_opt.to(a)
+        l_norm = self.read(state, FIBER_LENGTH) / self.l0.to(a)
 
         u_slow = r * torch.sin(0.5 * math.pi * u)
         u_fast = (1.0 - r) * (1.0 - torch.cos(0.5 * math.pi * u))

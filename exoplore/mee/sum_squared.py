@@ -7,7 +7,7 @@ from collections.abc import Mapping
 import torch
 
 from exoplore.mee.base import ACTIVATION, METABOLIC_MODELS, MetabolicModel
-from exoplore.mee.table import MuscleTable
+from exoplore.sim.muscle_geometry import MuscleTable
 
 
 @METABOLIC_MODELS.register("sum_squared")

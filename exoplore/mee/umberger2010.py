@@ -29,10 +29,9 @@ from exoplore.mee.base import (
     FIBER_VELOCITY,
     METABOLIC_MODELS,
     MetabolicModel,
-    active_force_length,
     check_nonneg,
 )
-from exoplore.mee.table import MuscleTable
+from exoplore.sim.muscle_geometry import MuscleTable, active_force_length
 
 
 @METABOLIC_MODELS.register("umberger2010")
@@ -54,9 +53,9 @@ class Umberger2010MEE(MetabolicModel):
     def per_muscle(self, state: Mapping[str, torch.Tensor]) -> torch.Tensor:
         a, u = self.read(state, ACTIVATION), self.read(state, EXCITATION)
         v, f_ce = self.read(state, FIBER_VELOCITY), self.read(state, ACTIVE_FORCE)
-        mass, r, l_opt = self.mass.to(a), self.slow_twitch.to(a), self.l_opt.to(a)
-        l_norm = self.read(state, FIBER_LENGTH) / l_opt
-        vbar = v / l_opt
+        mass, r, l0 = self.mass.to(a), self.slow_twitch.to(a), self.l0.to(a)
+        l_norm = self.read(state, FIBER_LENGTH) / l0
+        vbar = v / l0
         f_l = active_force_length(l_norm, self.fl_lmin.to(a), self.fl_lmax.to(a))
         long_fibre = l_norm > 1.0
         s = self.aerobic_factor

@@ -5,5 +5,6 @@ and :mod:`dataset` stores CoT shards -> :mod:`surrogate` fits the MLP with a reg
 from :mod:`losses` -> :mod:`objective` builds the multi-speed objective -> a registered
 optimiser from :mod:`optimizers` minimises it -> :mod:`figures` draws landscapes and optima.
 :mod:`gp` is the exact-GP baseline (optional ``gpytorch``); :mod:`synthetic` is a stand-in
-landscape with a known optimum until the gait generator exists.
+landscape with a known optimum until the gait generator exists. Only the maths lives here: the
+apps that run it (sample.py, optimize.py, study.py) are in :mod:`exoplore.apps`.
 """

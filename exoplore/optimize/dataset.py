@@ -4,10 +4,12 @@ Layout of a dataset directory (written by ``sample.py``, read by ``optimize.py``
 
     manifest.json                   {"format": "exoplore-cot-v1", "n_samples", "method", "seed", "bounds"
                                     [, "warnings"]}: warnings of an allowed extrapolation beyond
-                                    the generator's training ranges (sample.py, exoplore/ranges.py)
+                                    the generator's training ranges (sample.py, exoplore/rollout/ranges.py)
     shard-000000000-000000999.npz   arrays of equal length: index (int64), one per input of
                                     "bounds" (stride_ratio, cadence_ratio, kappa [Nm], delay [s]
                                     [, severity]), speed (m/s), cot (J/(kg m)); float64
+    status-000000000-000000999.npz  sample.py's reason / measured speed / cycle CV per sample
+                                    (:func:`write_status`, :func:`read_status`; optional)
 
 Sample ``i`` is row ``i`` of the design that the manifest regenerates (LHS with its seed), so
 "which samples are done" is the union of the shards' ``index`` arrays and a killed run resumes
@@ -309,10 +311,30 @@ def load_dataset(shard_dir: str | Path) -> CoTDataset:
     return CoTDataset(spec.input_names, cols, spec, n_missing, n_bad, n_dup)
 
 
+STATUS_GLOB = "status-*.npz"
+
+
+def write_status(dataset_dir: Path, index: np.ndarray, status: Mapping[str, np.ndarray]) -> Path:
+    """sample.py's per-sample status columns (why a CoT is NaN, per-cycle CV) of one batch."""
+    path = Path(dataset_dir) / f"status-{index.min():09d}-{index.max():09d}.npz"
+    atomic_write(path, lambda f: np.savez(f, index=np.asarray(index, dtype=np.int64), **status))
+    return path
+
+
+def read_status(dataset_dir: str | Path) -> dict[str, np.ndarray] | None:
+    """Per-sample status columns (sorted by index) of the *completed* samples; None if there are none."""
+    dataset_dir = Path(dataset_dir)
+    paths = sorted(dataset_dir.glob(STATUS_GLOB))
+    if not paths:
+        return None
+    cols = concat_npz(paths)
+    idx, first = np.unique(cols["index"], return_index=True)  # a re-simulated batch: one copy
+    keep = first[np.isin(idx, done_indices(dataset_dir))]  # its shard must have landed
+    return {k: v[keep] for k, v in cols.items()}
+
+
 def failure_counts(dataset_dir: str | Path) -> dict[str, int]:
     """Failed samples by reason (fall, unstable, ...) from sample.py's status files; {} without them."""
-    from exoplore.optimize.sampling_app import read_status  # the status files are sample.py's
-
     status = read_status(dataset_dir)
     if status is None:
         return {}

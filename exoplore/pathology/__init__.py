@@ -20,8 +20,7 @@ from typing import Any
 from exoplore.config import GROUP_VALIDATORS, ConfigError
 from exoplore.pathology.presets import PATHOLOGIES, Pathology
 from exoplore.pathology.sampler import MODES, SeveritySampler
-from exoplore.registry import build
-from exoplore.rewards.base import check_options, resolve_factory
+from exoplore.registry import build, check_options, resolve_factory
 
 SAMPLER_KEYS = ("severity", "sampling", "bins", "temperature", "uniform_mix", "ema")
 

@@ -1,4 +1,4 @@
-"""Reward-term base class, the ``REWARD_TERMS`` family and config-option checks.
+"""Reward-term base class, the ``REWARD_TERMS`` family and the terms' shared helpers.
 
 A reward term is a small ``torch.nn.Module`` whose constructor keyword arguments are its
 constants (defaults = the paper's values) and whose ``forward(td)`` maps the step TensorDict
@@ -7,11 +7,6 @@ constants (defaults = the paper's values) and whose ``forward(td)`` maps the ste
 
 from __future__ import annotations
 
-import inspect
-from collections.abc import Callable, Iterable, Mapping
-from typing import Any
-
-import hydra.utils
 import torch
 from tensordict import TensorDictBase
 
@@ -43,45 +38,6 @@ def read(td: TensorDictBase, key: tuple[str, str]) -> torch.Tensor:
             f"reward input {key} missing from the step TensorDict; the env must write it "
             f"(contract: exoplore/rewards/keys.py)"
         ) from None
-
-
-def resolve_factory(registry: Registry[Any], spec: Mapping[str, Any], where: str) -> Callable[..., Any]:
-    """The class/function a config entry names (``name`` or ``_target_``), with a clear error."""
-    if "_target_" in spec:
-        try:
-            return hydra.utils.get_object(spec["_target_"])
-        except Exception as err:  # hydra wraps import errors in several types
-            raise ConfigError(f"{where}._target_={spec['_target_']!r} cannot be imported: {err}") from None
-    if "name" not in spec:
-        raise ConfigError(
-            f"{where} needs 'name' (one of: {', '.join(registry.names())}) or '_target_'; "
-            f"got keys {sorted(spec)}"
-        )
-    try:
-        return registry.get(spec["name"])
-    except KeyError as err:
-        raise ConfigError(f"{where}.name: {err.args[0]}") from None
-
-
-def check_options(
-    factory: Callable[..., Any], options: Iterable[str], where: str, runtime: Iterable[str] = ()
-) -> None:
-    """Fail naming the key when ``options`` holds a keyword the factory does not take.
-
-    ``runtime`` names arguments supplied by code, not by the config (e.g. the muscle table).
-    Factories that take ``**kwargs`` are not checked here (they validate themselves).
-    """
-    params = inspect.signature(factory).parameters
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
-        return
-    allowed = [n for n, p in params.items() if n not in set(runtime) and n != "self"
-               and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)]
-    for key in options:
-        if key not in allowed:
-            raise ConfigError(
-                f"{where}: unknown option '{key}' for {getattr(factory, '__name__', factory)}; "
-                f"allowed: {', '.join(allowed) or '(none)'}"
-            )
 
 
 def gaussian(x: torch.Tensor, sigma: float) -> torch.Tensor:

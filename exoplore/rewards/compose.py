@@ -23,8 +23,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from exoplore.config import ConfigError
-from exoplore.registry import build
-from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_options, resolve_factory
+from exoplore.registry import build, check_options, resolve_factory
+from exoplore.rewards.base import REWARD_TERMS, RewardTerm
 
 COMBINES = ("sum", "product")
 TOP_KEYS = ("combine", "terms", "curriculum")

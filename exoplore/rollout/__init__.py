@@ -4,10 +4,8 @@ from exoplore.rollout.cycles import (
     CycleOptions,
     CycleProfiles,
     GaitMeasures,
-    HeelStrikeDetector,
     Segmentation,
     cycle_profiles,
-    detect_heel_strikes,
     gait_measures,
     measure_columns,
     resample_cycles,
@@ -22,6 +20,7 @@ from exoplore.rollout.trajectory import (
     load_trajectory,
     save_trajectory,
 )
+from exoplore.sim.heel_strikes import HeelStrikeDetector, detect_heel_strikes
 
 __all__ = [
     "GRF_AXES", "SIDES", "CycleOptions", "CycleProfiles", "GaitMeasures", "HeelStrikeDetector",

@@ -29,9 +29,11 @@ from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from torchrl.envs import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
+from exoplore.envs import make_env
 from exoplore.rollout.cycles import CycleOptions, GaitMeasures, gait_measures
 from exoplore.rollout.trajectory import Trajectory
 from exoplore.sim.reference_gait import REFERENCE_CYCLE_S, step_frequency, step_length
@@ -181,10 +183,6 @@ class _BatchRecorder:
 def build_eval_env(generator, cfg, batch: int, horizon_s: float, seed: int | None):
     """The env an evaluation runs a generator in: its training config, ``horizon_s`` episodes,
     and never a root assist (rollout, pws, sample and study all build it here)."""
-    from omegaconf import OmegaConf
-
-    from exoplore.envs import make_env
-
     node = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True)) if OmegaConf.is_config(cfg) else \
         OmegaConf.create(dict(cfg))
     node.env = node.get("env") or {}

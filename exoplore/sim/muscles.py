@@ -1,4 +1,7 @@
-"""Muscle table and the muscle affine map ``tau(a) = A a + b`` (REFERENCE sec. 5, 6, 10).
+"""Muscle forces and the muscle affine map ``tau(a) = A a + b`` (REFERENCE sec. 6, 10).
+
+The per-muscle constants (L0, LT, F_max, mass, force-length curve) live in
+:mod:`exoplore.sim.muscle_geometry`; :func:`muscle_table` reads them for a human model.
 
 MuJoCo's muscle force is ``gain(L, V) * a + bias(L)`` with ``a`` the activation (ctrl when
 activation dynamics are off); its generalized force is ``moment^T force``. At a fixed state
@@ -17,7 +20,6 @@ hip-knee muscles; knee/ankle/subtalar or ankle/subtalar/mtp below the knee).
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -25,65 +27,19 @@ import mujoco
 import numpy as np
 
 from exoplore.sim.model import HumanModel
-
-MUSCLE_DENSITY = 1059.7     # kg/m^3
-SPECIFIC_TENSION = 0.25e6   # Pa
-# IMR groups: multi-line muscles (REFERENCE sec. 6, 11)
-_GROUP_PATTERNS = (("addmag", r"addmag(Dist|Isch|Mid|Prox)"), ("glmax", r"glmax\d"), ("glmed", r"glmed\d"),
-                   ("glmin", r"glmin\d"))
-_MINVAL = 1e-15  # mjMINVAL
-
-
-@dataclass(frozen=True)
-class MuscleTable:
-    """Per-muscle constants of the healthy model, in muscle (actuator) order.
-
-    ``l0``: optimal fibre length (lr1 - lr0) / (r1 - r0); ``lt``: tendon slack length
-    lr0 - r0 l0; ``mass``: rho F_max l0 / sigma (kg); ``group``: IMR group name or '';
-    ``imr_groups``: '<group>_<side>' -> muscle indices; ``mirror[i]``: the same muscle on the
-    other side.
-    """
-
-    names: tuple[str, ...]
-    side: np.ndarray       # 'r' / 'l'
-    group: tuple[str, ...]
-    f_max: np.ndarray
-    l0: np.ndarray
-    lt: np.ndarray
-    mass: np.ndarray
-    lengthrange: np.ndarray  # (n, 2)
-    imr_groups: dict[str, np.ndarray]
-    mirror: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.names)
-
-
-def optimal_fibre_length(gainprm: np.ndarray, lengthrange: np.ndarray) -> np.ndarray:
-    """L0 = (lr1 - lr0) / (r1 - r0), broadcasting over leading axes."""
-    span = lengthrange[..., 1] - lengthrange[..., 0]
-    return span / np.maximum(_MINVAL, gainprm[..., 1] - gainprm[..., 0])
+from exoplore.sim.muscle_geometry import (
+    MINVAL,
+    MuscleTable,
+    active_force_length,
+    max_isometric_force,
+    normalised_length,
+    optimal_fibre_length,
+)
 
 
 def muscle_table(human: HumanModel) -> MuscleTable:
-    m = human.model
-    ids = human.muscle_actuators
-    names = human.muscle_names
-    prm, lr = m.actuator_gainprm[ids], m.actuator_lengthrange[ids]
-    force = np.where(prm[:, 2] < 0, prm[:, 3] / np.maximum(_MINVAL, m.actuator_acc0[ids]), prm[:, 2])
-    l0 = optimal_fibre_length(prm, lr)
-    side = np.array([n.rsplit("_", 1)[1] for n in names])
-    base = [n.rsplit("_", 1)[0] for n in names]
-    group = tuple(next((g for g, pat in _GROUP_PATTERNS if re.fullmatch(pat, b)), "") for b in base)
-    imr = {}
-    for g, _ in _GROUP_PATTERNS:
-        for s in ("r", "l"):
-            imr[f"{g}_{s}"] = np.array([i for i in range(len(names)) if group[i] == g and side[i] == s])
-    index = {n: i for i, n in enumerate(names)}
-    mirror = np.array([index[f"{b}_{'l' if s == 'r' else 'r'}"] for b, s in zip(base, side, strict=True)])
-    return MuscleTable(names=names, side=side, group=group, f_max=force, l0=l0, lt=lr[:, 0] - prm[:, 0] * l0,
-                       mass=MUSCLE_DENSITY * force * l0 / SPECIFIC_TENSION, lengthrange=lr.copy(),
-                       imr_groups=imr, mirror=mirror)
+    """The healthy model's muscle table, in ``human.muscle_actuators`` order."""
+    return MuscleTable.from_mujoco(human.model)
 
 
 def muscle_gain(length: np.ndarray, velocity: np.ndarray, lengthrange: np.ndarray, acc0: np.ndarray,
@@ -92,35 +48,26 @@ def muscle_gain(length: np.ndarray, velocity: np.ndarray, lengthrange: np.ndarra
 
     length, velocity: (...); lengthrange: (..., 2); acc0: (...); prm: (..., >= 9) gainprm.
     """
-    r0, r1, force, scale, lmin, lmax, vmax, fvmax = (prm[..., k] for k in (0, 1, 2, 3, 4, 5, 6, 8))
-    force = np.where(force < 0, scale / np.maximum(_MINVAL, acc0), force)
-    l0 = (lengthrange[..., 1] - lengthrange[..., 0]) / np.maximum(_MINVAL, r1 - r0)
-    L = r0 + (length - lengthrange[..., 0]) / np.maximum(_MINVAL, l0)
-    V = velocity / np.maximum(_MINVAL, l0 * vmax)
-    # length curve: two half-parabolas on each side of the optimum L = 1
-    a, b = 0.5 * (lmin + 1), 0.5 * (1 + lmax)
-    x1 = (L - lmin) / np.maximum(_MINVAL, a - lmin)
-    x2 = (1 - L) / np.maximum(_MINVAL, 1 - a)
-    x3 = (L - 1) / np.maximum(_MINVAL, b - 1)
-    x4 = (lmax - L) / np.maximum(_MINVAL, lmax - b)
-    fl = np.select([(L < lmin) | (L > lmax), L <= a, L <= 1, L <= b],
-                   [0.0, 0.5 * x1 * x1, 1 - 0.5 * x2 * x2, 1 - 0.5 * x3 * x3], 0.5 * x4 * x4)
+    vmax, fvmax = prm[..., 6], prm[..., 8]
+    force = max_isometric_force(prm, acc0)
+    L = normalised_length(length, prm, lengthrange)
+    V = velocity / np.maximum(MINVAL, optimal_fibre_length(prm, lengthrange) * vmax)
+    fl = active_force_length(L, prm[..., 4], prm[..., 5])
     # velocity curve
     y = fvmax - 1
     fv = np.select([V <= -1, V <= 0, V <= y],
-                   [0.0, (V + 1) * (V + 1), fvmax - (y - V) * (y - V) / np.maximum(_MINVAL, y)], fvmax)
+                   [0.0, (V + 1) * (V + 1), fvmax - (y - V) * (y - V) / np.maximum(MINVAL, y)], fvmax)
     return -force * fl * fv
 
 
 def muscle_bias(length: np.ndarray, lengthrange: np.ndarray, acc0: np.ndarray, prm: np.ndarray) -> np.ndarray:
     """Vectorised ``mju_muscleBias``: passive force (<= 0), same arguments as the gain."""
-    r0, r1, force, scale, lmax, fpmax = (prm[..., k] for k in (0, 1, 2, 3, 5, 7))
-    force = np.where(force < 0, scale / np.maximum(_MINVAL, acc0), force)
-    l0 = (lengthrange[..., 1] - lengthrange[..., 0]) / np.maximum(_MINVAL, r1 - r0)
-    L = r0 + (length - lengthrange[..., 0]) / np.maximum(_MINVAL, l0)
+    lmax, fpmax = prm[..., 5], prm[..., 7]
+    force = max_isometric_force(prm, acc0)
+    L = normalised_length(length, prm, lengthrange)
     b = 0.5 * (1 + lmax)
-    x_in = (L - 1) / np.maximum(_MINVAL, b - 1)
-    x_out = (L - b) / np.maximum(_MINVAL, b - 1)
+    x_in = (L - 1) / np.maximum(MINVAL, b - 1)
+    x_out = (L - b) / np.maximum(MINVAL, b - 1)
     return np.select([L <= 1, L <= b], [0.0, -force * fpmax * 0.5 * x_in * x_in],
                      -force * fpmax * (0.5 + x_out))
 
@@ -159,28 +106,27 @@ class MuscleCurves:
 
     def __init__(self, lengthrange: np.ndarray, acc0: np.ndarray, gainprm: np.ndarray,
                  biasprm: np.ndarray) -> None:
-        lr0, lr1 = lengthrange[..., 0], lengthrange[..., 1]
+        lr0 = lengthrange[..., 0]
 
         def consts(prm):
-            r0, r1, force, scale = prm[..., 0], prm[..., 1], prm[..., 2], prm[..., 3]
-            force = np.where(force < 0, scale / np.maximum(_MINVAL, acc0), force)
-            l0 = (lr1 - lr0) / np.maximum(_MINVAL, r1 - r0)
-            inv_l0 = 1.0 / np.maximum(_MINVAL, l0)
-            return r0 - lr0 * inv_l0, inv_l0, force, l0  # L = offset + length * inv_l0
+            l0 = optimal_fibre_length(prm, lengthrange)
+            inv_l0 = 1.0 / np.maximum(MINVAL, l0)
+            # L = offset + length * inv_l0
+            return prm[..., 0] - lr0 * inv_l0, inv_l0, max_isometric_force(prm, acc0), l0
 
         self.g_off, self.g_inv, g_force, l0 = consts(gainprm)
         lmin, lmax, vmax, fvmax = gainprm[..., 4], gainprm[..., 5], gainprm[..., 6], gainprm[..., 8]
         self.lmin = lmin
         self.lmax = lmax
-        self.inv_left = 1.0 / np.maximum(_MINVAL, 1 - lmin)
-        self.inv_right = 1.0 / np.maximum(_MINVAL, lmax - 1)
-        self.inv_v = 1.0 / np.maximum(_MINVAL, l0 * vmax)
+        self.inv_left = 1.0 / np.maximum(MINVAL, 1 - lmin)
+        self.inv_right = 1.0 / np.maximum(MINVAL, lmax - 1)
+        self.inv_v = 1.0 / np.maximum(MINVAL, l0 * vmax)
         self.y = fvmax - 1
         self.fvmax = fvmax
-        self.inv_y = 1.0 / np.maximum(_MINVAL, self.y)
+        self.inv_y = 1.0 / np.maximum(MINVAL, self.y)
         self.neg_force = -g_force
         self.b_off, self.b_inv, b_force, _ = consts(biasprm)
-        self.b_inv_half = 1.0 / np.maximum(_MINVAL, 0.5 * (1 + biasprm[..., 5]) - 1)
+        self.b_inv_half = 1.0 / np.maximum(MINVAL, 0.5 * (1 + biasprm[..., 5]) - 1)
         self.b_neg = -b_force * biasprm[..., 7]
         self._buffers: list[np.ndarray] | None = None
 

@@ -1,7 +1,7 @@
 """Hydra launcher plugins of exoplore: the stock joblib / submitit-SLURM launchers with contained jobs.
 
 Hydra instantiates launchers only from the ``hydra_plugins`` namespace package, so the two thin
-subclasses live here; the wrapper itself is :class:`exoplore.hydra_launchers.ContainedTask`.
+subclasses live here; the wrapper itself is :class:`exoplore.apps.launchers.ContainedTask`.
 Configs: ``conf/hydra/launcher/local.yaml`` and ``conf/hydra/launcher/slurm.yaml``.
 """
 
@@ -10,7 +10,7 @@ from typing import Any
 from hydra_plugins.hydra_joblib_launcher.joblib_launcher import JoblibLauncher
 from hydra_plugins.hydra_submitit_launcher.submitit_launcher import SlurmLauncher
 
-from exoplore.hydra_launchers import ContainedTask
+from exoplore.apps.launchers import ContainedTask
 
 
 class LocalJoblibLauncher(JoblibLauncher):

@@ -1,4 +1,8 @@
-"""Library side of the root Hydra apps: what ``train.py`` & co. call after composing a config."""
+"""``train.py``: train (or resume) a gait data generator in the Hydra run dir.
+
+The schema is :class:`exoplore.config.TrainConfig` (``train_schema``): the library below the apps
+reads the same typed groups, so it lives in exoplore/config.py.
+"""
 
 from __future__ import annotations
 
@@ -7,28 +11,11 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import ConfigError, validate
+from exoplore.apps.cli import run_checked
+from exoplore.apps.common import prepare, run_dir
+from exoplore.config import ConfigError
 
 log = logging.getLogger(__name__)
-
-
-def load_components() -> None:
-    """Import the component families so their registries and config validators are filled."""
-    import exoplore.mee  # noqa: F401
-    import exoplore.pathology  # noqa: F401
-    import exoplore.rewards  # noqa: F401
-
-
-def prepare(cfg: DictConfig) -> None:
-    """Validate ``cfg`` (every range, every registry name) and set the process-wide threads.
-
-    Raises :class:`ConfigError`; the apps print it as one line (exoplore/cli.py).
-    """
-    import torch
-
-    load_components()
-    validate(cfg)
-    torch.set_num_threads(cfg.torch_threads)
 
 
 def looks_like_path(value: str) -> bool:
@@ -55,30 +42,20 @@ def check_resume(cfg: DictConfig) -> None:
 
 
 def validate_train(cfg: DictConfig) -> None:
-    """Everything ``train.py`` checks before any work (also run by :func:`exoplore.cli.launch`)."""
+    """Everything ``train.py`` checks before any work (also run by :func:`exoplore.apps.cli.launch`)."""
     prepare(cfg)
     check_resume(cfg)
 
 
-def run_dir() -> Path:
-    """This Hydra job's output directory."""
-    from hydra.core.hydra_config import HydraConfig
-
-    return Path(HydraConfig.get().runtime.output_dir)
-
-
-def run_train(cfg: DictConfig) -> Path:
-    """Train (or resume) a gait data generator in the Hydra run dir; returns its export."""
-    from exoplore.cli import run_checked
-
+def run(cfg: DictConfig) -> Path:
+    """The ``train.py`` app: checks, then training; returns the exported generator."""
     return run_checked(lambda: validate_train(cfg), lambda _: _train(cfg))
 
 
 def _train(cfg: DictConfig) -> Path:
-    from exoplore.envs import make_env
     from exoplore.learn.resume import find_resume
-    from exoplore.learn.trainer import run
+    from exoplore.learn.trainer import run as train
 
     resume = find_resume(cfg, run_dir())  # a refused resume is one line, before the config dump
     log.info("composed config:\n%s", OmegaConf.to_yaml(cfg, resolve=True))
-    return run(cfg, run_dir(), make_env, resume=resume)
+    return train(cfg, run_dir(), resume=resume)

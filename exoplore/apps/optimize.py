@@ -1,9 +1,12 @@
-"""What ``optimize.py`` does, as plain functions (Algorithm 3, lines 6-7).
+"""``optimize.py``: fit the CoT surrogate and find the optimal exo (kappa, dt) per speed (Algorithm 3,
+lines 6-7).
 
 load dataset -> fit surrogate -> optimise (kappa, dt) [and gait] across M speeds -> write the
 table, figures and the saved surrogate into the run directory. Every setting and the dataset
 (:func:`check_inputs`: enough valid samples, speeds reachable, conditions) are checked before the
-(long) fit starts, so a typo fails in a second, not after an hour.
+(long) fit starts, so a typo fails in a second, not after an hour. The schema is
+:class:`OptimizeAppConfig` (``optimize_schema``; the keys shared with study.py:
+exoplore/apps/fitting.py); ``speeds`` is free-form (a list or ``{start, stop, num}``).
 """
 
 from __future__ import annotations
@@ -13,26 +16,78 @@ import logging
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
-from omegaconf import DictConfig, OmegaConf
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig
 
-import exoplore.optimize.app_config  # noqa: F401  (stores optimize_schema, study_schema)
-from exoplore.config import ConfigError
-from exoplore.optimize.dataset import CoTDataset, load_dataset, require_valid
-from exoplore.optimize.figures import model_landscape, plot_landscapes, plot_optimum_vs_speed, raw_landscape
-from exoplore.optimize.lhs import DEFAULT_BOUNDS
-from exoplore.optimize.losses import SURROGATE_LOSSES
-from exoplore.optimize.objective import GAIT_MODES, SpeedSweepObjective
-from exoplore.optimize.optimizers import OPTIMIZERS, SpeedSweepResult, total_variation
+from exoplore.apps.cli import run_checked
+from exoplore.apps.common import run_dir
+from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, settings_of
+from exoplore.config import ConfigError, check, check_seed
 from exoplore.optimize.speed import SPEED_PER_RATIO, stride_interval
-from exoplore.optimize.surrogate import FitConfig, FitResult, fit_config_from, fit_surrogate, save_surrogate
-from exoplore.optimize.synthetic import SyntheticLandscape, make_synthetic_dataset
 from exoplore.registry import build
 
+if TYPE_CHECKING:
+    import torch
+
+    from exoplore.optimize.dataset import CoTDataset
+    from exoplore.optimize.optimizers import SpeedSweepResult
+    from exoplore.optimize.surrogate import FitConfig, FitResult
+
 log = logging.getLogger(__name__)
+
+CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
+
+
+@dataclass
+class SyntheticSchema:
+    """The stand-in landscape of ``dataset.path=synthetic``."""
+
+    n_samples: int = 20000
+    seed: int = 42
+    noise: float = 0.02
+    outlier_fraction: float = 0.02
+    nan_fraction: float = 0.01
+
+    def __post_init__(self) -> None:
+        check(self.n_samples >= 1, "dataset.synthetic.n_samples", self.n_samples, "an integer >= 1")
+        check_seed("dataset.synthetic.seed", self.seed)
+        for key in ("noise", "outlier_fraction", "nan_fraction"):
+            value = getattr(self, key)
+            check(value >= 0 and (key == "noise" or value < 1), f"dataset.synthetic.{key}", value,
+                  ">= 0" if key == "noise" else "[0, 1)")
+
+
+@dataclass
+class DatasetSchema:
+    path: str = MISSING  # a dataset dir written by sample.py, or "synthetic"
+    synthetic: SyntheticSchema = field(default_factory=SyntheticSchema)
+
+
+@dataclass
+class FigureSchema:
+    speed: float = 1.0
+    speed_tol: float = 0.05
+    lambda_grads: list[float] = field(default_factory=lambda: [0.1, 0.01])
+    grid: int = 41
+
+    def __post_init__(self) -> None:
+        check(self.speed > 0, "figure.speed", self.speed, "> 0 m/s")
+        check(self.speed_tol > 0, "figure.speed_tol", self.speed_tol, "> 0 m/s")
+        check(all(v >= 0 for v in self.lambda_grads), "figure.lambda_grads", self.lambda_grads, "values >= 0")
+        check(self.grid >= 2, "figure.grid", self.grid, "an integer >= 2")
+
+
+@dataclass
+class OptimizeAppConfig(CommonSchema):
+    """Root of ``conf/optimize.yaml``."""
+
+    dataset: DatasetSchema = field(default_factory=DatasetSchema)
+    speeds: Any = field(default_factory=lambda: {"start": 0.6, "stop": 1.5, "num": 16})
+    conditions: dict[str, float] = field(default_factory=dict)
+    figure: FigureSchema = field(default_factory=FigureSchema)
 
 
 def parse_speeds(spec: Any) -> np.ndarray:
@@ -53,26 +108,11 @@ def parse_speeds(spec: Any) -> np.ndarray:
 def check_settings(cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
     """Fail fast on every setting that would otherwise only fail after the fit (or the dataset)."""
     speeds = parse_speeds(cfg["speeds"])
-    if cfg["gait"] not in GAIT_MODES:
-        raise ValueError(f"gait={cfg['gait']!r} is not allowed; allowed: {', '.join(GAIT_MODES)}")
+    check_gait(cfg)
     for key in ("lambda_1", "lambda_2"):
         if float(cfg[key]) < 0:
             raise ValueError(f"{key}={cfg[key]!r} is not allowed; need >= 0")
-    build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
-    fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
-    build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
-    return speeds, fit_cfg
-
-
-def build_named(key: str, registry: Any, spec: Any) -> Any:
-    """``build`` with an unknown name reported under its config key (``optimizer``, ``surrogate_loss``)."""
-    try:
-        return build(registry, spec)
-    except KeyError as err:
-        raise ConfigError(f"{key}: {err.args[0] if err.args else err}") from None
-
-
-CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
+    return speeds, check_fit(cfg)
 
 
 @dataclass
@@ -95,6 +135,8 @@ def min_samples(val_fraction: float) -> int:
 
 def read_dataset(path: str | Path, key: str = "dataset.path") -> CoTDataset:
     """The dataset at ``path``; a missing or foreign directory is a ConfigError naming ``key``."""
+    from exoplore.optimize.dataset import load_dataset
+
     try:
         data = load_dataset(path)
     except (FileNotFoundError, ValueError, KeyError) as err:
@@ -108,6 +150,8 @@ def check_dataset(
     data: CoTDataset, path: str | Path, speeds: np.ndarray, cfg: Mapping, fit_cfg: FitConfig
 ) -> None:
     """Enough valid samples, every target speed inside the gait box, a value for each condition."""
+    from exoplore.optimize.dataset import require_valid
+
     require_valid(data, path, min_samples(fit_cfg.val_fraction))
     check_speeds(speeds, data.spec.bounds)
     check_speeds(cfg["figure"]["speed"], data.spec.bounds, "figure.speed")
@@ -129,6 +173,8 @@ def check_speeds(speeds: Any, bounds: Mapping, key: str = "speeds") -> None:
 
 def check_inputs(cfg: Mapping) -> Checked:
     """Every setting, then the dataset, before any work (the synthetic one is made by the work)."""
+    from exoplore.optimize.lhs import DEFAULT_BOUNDS
+
     speeds, fit_cfg = check_settings(cfg)
     path = cfg["dataset"]["path"]
     if path == "synthetic":
@@ -138,13 +184,6 @@ def check_inputs(cfg: Mapping) -> Checked:
     data = read_dataset(path)
     check_dataset(data, path, speeds, cfg, fit_cfg)
     return Checked(speeds, fit_cfg, data)
-
-
-def settings_of(cfg: DictConfig) -> dict:
-    """The plain settings of a composed optimize.yaml / study.yaml, after the typed schema's
-    range checks (exoplore/optimize/app_config.py); a missing ``???`` value fails here."""
-    OmegaConf.to_object(cfg)
-    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
 
 
 def check_app(cfg: DictConfig) -> Checked:
@@ -157,6 +196,9 @@ def check_app(cfg: DictConfig) -> Checked:
 
 def make_dataset(cfg: Mapping, out_dir: Path) -> CoTDataset:
     """The synthetic stand-in landscape (``dataset.path=synthetic``), written into the run dir."""
+    from exoplore.optimize.dataset import load_dataset
+    from exoplore.optimize.synthetic import SyntheticLandscape, make_synthetic_dataset
+
     syn = dict(cfg["dataset"]["synthetic"])
     landscape = SyntheticLandscape(noise=syn.pop("noise"), outlier_fraction=syn.pop("outlier_fraction"))
     log.warning("dataset.path=synthetic: fitting a synthetic stand-in landscape, not rollouts")
@@ -182,6 +224,8 @@ def log_dataset(data: CoTDataset, path: Any) -> None:
 
 
 def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
+    from exoplore.optimize.surrogate import fit_surrogate
+
     res = fit_surrogate(
         data.inputs(),
         data.cot,
@@ -215,6 +259,9 @@ def unassisted_cot(model: torch.nn.Module, res: SpeedSweepResult,
 
 
 def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: Mapping) -> SpeedSweepResult:
+    from exoplore.optimize.objective import SpeedSweepObjective
+    from exoplore.optimize.optimizers import OPTIMIZERS, total_variation
+
     obj = SpeedSweepObjective(
         model,
         speeds,
@@ -239,9 +286,11 @@ def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: 
     return res
 
 
-def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> dict:
-    """The whole app; returns (and writes) a summary. ``cfg`` is a plain dict of optimize.yaml;
-    ``checked`` is :func:`check_inputs`' result (computed here when not given)."""
+def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> dict:
+    """The work of ``optimize.py``; returns (and writes) a summary. ``cfg`` is a plain dict of
+    optimize.yaml; ``checked`` is :func:`check_inputs`' result (computed here when not given)."""
+    import torch
+
     checked = checked or check_inputs(cfg)
     speeds, fit_cfg = checked.speeds, checked.fit_cfg
     out_dir = Path(out_dir)
@@ -257,9 +306,20 @@ def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> di
     log_dataset(data, cfg["dataset"]["path"])
 
     main = fit(data, cfg, fit_cfg)
+    save_fit(main, data, cfg, fit_cfg, out_dir / "surrogate.pt")
+    result = optimise(main.model, data, speeds, cfg)
+    result.to_csv(out_dir / "optimum.csv")
+    write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
+    return write_summary(main, result, data, out_dir)
+
+
+def save_fit(main: FitResult, data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig, path: Path) -> None:
+    """The fitted surrogate with what it was fitted on and how well."""
+    from exoplore.optimize.surrogate import save_surrogate
+
     save_surrogate(
         main.model,
-        out_dir / "surrogate.pt",
+        path,
         {
             "dataset": str(cfg["dataset"]["path"]),
             "dataset_spec": data.spec.to_json(),
@@ -271,10 +331,20 @@ def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> di
             "val_rmse": main.val_rmse,
         },
     )
-    result = optimise(main.model, data, speeds, cfg)
-    result.to_csv(out_dir / "optimum.csv")
 
-    # Figure: raw data and surrogates with other gradient penalties, at the optimal gait of one speed.
+
+def write_figures(main: FitResult, result: SpeedSweepResult, data: CoTDataset, speeds: np.ndarray,
+                  cfg: Mapping, fit_cfg: FitConfig, out_dir: Path) -> None:
+    """The raw data and surrogates with other gradient penalties at the optimal gait of one speed
+    (landscape.png), and the optimum of each against speed (optimum_vs_speed.png)."""
+    from exoplore.optimize.figures import (
+        model_landscape,
+        plot_landscapes,
+        plot_optimum_vs_speed,
+        raw_landscape,
+    )
+    from exoplore.optimize.surrogate import FitConfig
+
     fig_cfg = cfg["figure"]
     v = float(fig_cfg["speed"])
     bounds = data.spec.bounds
@@ -304,6 +374,10 @@ def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> di
     plot_landscapes(panels, v, out_dir / "landscape.png", out_dir / "landscape.csv")
     plot_optimum_vs_speed(runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed.csv")
 
+
+def write_summary(main: FitResult, result: SpeedSweepResult, data: CoTDataset, out_dir: Path) -> dict:
+    from exoplore.optimize.optimizers import total_variation
+
     summary = {
         "n_samples": len(data),
         "n_nan_dropped": data.n_nan_dropped,
@@ -320,3 +394,12 @@ def run(cfg: Mapping, out_dir: str | Path, checked: Checked | None = None) -> di
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def run(cfg: DictConfig) -> dict:
+    """The ``optimize.py`` app: every setting and the dataset checked, then the fit and the optimum."""
+    return run_checked(lambda: check_app(cfg),
+                       lambda checked: run_optimize(checked.settings, run_dir(), checked))
+
+
+ConfigStore.instance().store(name="optimize_schema", node=OptimizeAppConfig)

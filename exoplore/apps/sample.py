@@ -1,4 +1,4 @@
-"""Library side of ``sample.py``: Latin-hypercube rollouts of a generator -> a CoT dataset.
+"""``sample.py``: Latin-hypercube rollouts of a generator -> a CoT dataset.
 
 ``run_sampling(cfg, out_dir)`` (paper Algorithm 3, lines 1-5):
 
@@ -15,15 +15,16 @@
 4. ``summary.json`` (in the run dir, copied into the dataset dir as ``sample_summary.json``).
 
 Every input is checked before step 2 (:func:`check_sampling`): the box must lie inside the
-generator's training ranges (exoplore/ranges.py) unless ``allow_extrapolation=true``, whose
+generator's training ranges (exoplore/rollout/ranges.py) unless ``allow_extrapolation=true``, whose
 warnings are written into the manifest (``warnings``) and the summary.
 
 Beside the shards the app writes, per batch and *before* the shard, ``status-<lo>-<hi>.npz``
 (``index``, ``reason`` = ok | fall | unstable | too_few_cycles | no_progress, ``measured_speed``,
-``n_cycles``, ``cot_cv`` = CV of the per-cycle CoT) -- the dataset format keeps only inputs,
-speed and CoT, so why a row is NaN and its cycle-to-cycle variability live here. A status file
-whose shard never landed (a kill in between) is ignored. ``sampler.json`` pins the generator
-(sha256) and the rollout options, so a resume cannot mix CoT from two generators.
+``n_cycles``, ``cot_cv`` = CV of the per-cycle CoT; read and written by exoplore/optimize/dataset.py)
+-- the dataset format keeps only inputs, speed and CoT, so why a row is NaN and its cycle-to-cycle
+variability live here. A status file whose shard never landed (a kill in between) is ignored.
+``sampler.json`` pins the generator (sha256) and the rollout options, so a resume cannot mix CoT
+from two generators.
 """
 
 from __future__ import annotations
@@ -41,15 +42,25 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from exoplore.atomic import atomic_write
+from exoplore.apps.cli import check_writable, run_checked
+from exoplore.apps.common import run_dir, track
+from exoplore.apps.generator import (
+    GeneratorSimConfig,
+    RolloutOptionsConfig,
+    build_env,
+    check_gait_inputs,
+    load_checked_generator,
+    simulation_config,
+    validate_eval,
+)
 from exoplore.config import ConfigError, check
-from exoplore.eval_config import GeneratorSimConfig, RolloutOptionsConfig
 from exoplore.optimize.dataset import (
     CoTShardWriter,
     DatasetSpec,
     check_same_dataset,
-    concat_npz,
     done_indices,
+    read_status,
+    write_status,
 )
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, SAMPLING_METHODS, Box
 
@@ -60,7 +71,6 @@ SEVERITY = "severity"
 ROLLOUT_KEYS = {"stride_ratio": "stride", "cadence_ratio": "cadence", "kappa": "kappa", "delay": "delay",
                 SEVERITY: "severity"}
 REQUIRED_INPUTS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
-STATUS_GLOB = "status-*.npz"
 SAMPLER_META = "sampler.json"
 SUMMARY = "summary.json"
 DATASET_SUMMARY = "sample_summary.json"
@@ -167,24 +177,6 @@ def batch_columns(inputs: Mapping[str, np.ndarray], result, speed_column: str) -
     return cols, status
 
 
-def write_status(dataset_dir: Path, index: np.ndarray, status: Mapping[str, np.ndarray]) -> Path:
-    path = Path(dataset_dir) / f"status-{index.min():09d}-{index.max():09d}.npz"
-    atomic_write(path, lambda f: np.savez(f, index=np.asarray(index, dtype=np.int64), **status))
-    return path
-
-
-def read_status(dataset_dir: str | Path) -> dict[str, np.ndarray] | None:
-    """Per-sample status columns (sorted by index) of the *completed* samples; None if there are none."""
-    dataset_dir = Path(dataset_dir)
-    paths = sorted(dataset_dir.glob(STATUS_GLOB))
-    if not paths:
-        return None
-    cols = concat_npz(paths)
-    idx, first = np.unique(cols["index"], return_index=True)  # a re-simulated batch: one copy
-    keep = first[np.isin(idx, done_indices(dataset_dir))]  # its shard must have landed
-    return {k: v[keep] for k, v in cols.items()}
-
-
 def file_sha256(path: str | Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -234,12 +226,6 @@ def dataset_counts(dataset_dir: Path, n_samples: int) -> dict[str, Any]:
             "n_without_status": int(done.size - (0 if status is None else status["index"].size))}
 
 
-def _build_env(generator, sim: DictConfig, batch: int, horizon_s: float):
-    from exoplore.rollout.runner import build_eval_env
-
-    return build_eval_env(generator, sim, batch, horizon_s, seed=int(sim.seed))
-
-
 @dataclass
 class SamplingPlan:
     """What :func:`check_sampling` found: everything the rollouts need, checked."""
@@ -252,8 +238,13 @@ class SamplingPlan:
 
 
 def box_inputs(bounds: Mapping[str, Any]) -> list[tuple[str, str, Any]]:
-    """The design box as (rollout input, key, [low, high]) triples for exoplore/ranges.py."""
+    """The design box as (rollout input, key, [low, high]) triples for exoplore/rollout/ranges.py."""
     return [(ROLLOUT_KEYS[name], f"bounds.{name}", list(pair)) for name, pair in bounds.items()]
+
+
+def validate_sample(cfg: DictConfig) -> Any:
+    """Schema, ranges and the training groups (as rollout.py and pws.py do); raises ConfigError."""
+    return validate_eval(cfg)
 
 
 def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> SamplingPlan:
@@ -261,9 +252,6 @@ def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> Sampli
     training ranges, design, dataset dir (writable; a resume must match it). Without ``out_dir``
     (the pre-check, before Hydra makes the run dir) a default dataset dir is not checked: it
     will be a new folder of the run dir."""
-    from exoplore.cli import check_writable
-    from exoplore.eval_apps import check_gait_inputs, load_checked_generator, simulation_config
-
     validate_sample(cfg)
     generator = load_checked_generator(cfg.generator)
     sim = simulation_config(cfg, generator)
@@ -283,26 +271,30 @@ def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> Sampli
     return SamplingPlan(generator, sim, spec, dataset_dir, pin)
 
 
+@dataclass
+class SamplingStats:
+    """What this run simulated: samples, failed samples, physics steps and the rollout wall time."""
+
+    n_sim: int = 0
+    n_nan: int = 0
+    phys_steps: int = 0
+    wall: float = 0.0
+
+
 def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None = None,
                  on_batch: Callable[[np.ndarray], None] | None = None,
                  rollout_fn: Callable[..., Any] | None = None,
                  plan: SamplingPlan | None = None) -> dict[str, Any]:
-    """The ``sample.py`` app (module docstring); returns the summary written to summary.json.
+    """The work of ``sample.py`` (module docstring); returns the summary written to summary.json.
 
     ``on_batch(index)`` is called after each shard is written (progress hooks, tests that
     interrupt a run); ``rollout_fn`` replaces :func:`~exoplore.rollout.runner.rollout`;
     ``plan`` is :func:`check_sampling`'s result (computed here when not given).
     """
-    from tqdm.auto import tqdm
-
-    from exoplore.rollout.runner import RolloutOptions, rollout
-
-    rollout_fn = rollout_fn or rollout
     plan = plan or check_sampling(cfg, out_dir)
-    generator, sim, spec, dataset_dir = plan.generator, plan.sim, plan.spec, plan.dataset_dir
+    spec, dataset_dir = plan.spec, plan.dataset_dir
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    options = RolloutOptions.from_config(cfg.rollout)
     pin_sampler(dataset_dir, plan.pin)
     writer = CoTShardWriter(dataset_dir, spec)
     todo = writer.missing()
@@ -310,69 +302,80 @@ def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None 
         log.info("resuming %s: %d of %d samples done, %d to go", dataset_dir, spec.n_samples - todo.size,
                  spec.n_samples, todo.size)
     show = cfg.get("progress", True) if progress is None else progress
-    n_sim = n_nan = phys_steps = 0
-    wall = 0.0
-    if todo.size:
-        cadence = writer.inputs(todo)["cadence_ratio"]
-        env = _build_env(generator, sim, min(int(sim.env.num_envs), todo.size),
-                         float(options.durations(cadence).max()) + 1.0)
-        substeps = round(env.sim.dt_control / env.sim.model.opt.timestep)
-        bar = tqdm(total=spec.n_samples, initial=spec.n_samples - todo.size, desc="samples", unit="sample",
-                   disable=not show)
-        start = time.perf_counter()
-        try:
-            for lo in range(0, todo.size, env.num_envs):
-                index = todo[lo:lo + env.num_envs]
-                inputs = writer.inputs(index)
-                result = rollout_fn(generator, sim, rollout_samples(inputs), options=options, env=env,
-                                    progress=False)
-                cols, status = batch_columns(inputs, result, str(cfg.speed_column))
-                write_status(dataset_dir, index, status)  # before the shard: a status never outlives it
-                writer.write(index, cols)
-                n_sim += index.size
-                n_nan += int(np.isnan(cols["cot"]).sum())
-                # the batch steps every sim until the last one ends (falls included)
-                phys_steps += max(t.n_samples - 1 for t in result.trajectories) * env.num_envs * substeps
-                bar.update(index.size)
-                bar.set_postfix(failed=n_nan, refresh=False)
-                if on_batch is not None:
-                    on_batch(index)
-        finally:
-            wall = time.perf_counter() - start
-            bar.close()
-            env.close()
-    counts = dataset_counts(dataset_dir, spec.n_samples)
-    summary = {**counts, "dataset_dir": str(dataset_dir), "generator": str(cfg.generator),
-               "inputs": list(spec.input_names), "bounds": spec.bounds, "method": spec.method,
-               "seed": spec.seed, "warnings": list(spec.warnings), "n_simulated_this_run": int(n_sim),
-               "n_failed_this_run": int(n_nan), "rollout_wall_s": round(wall, 3),
-               "samples_per_s": round(n_sim / wall, 3) if wall > 0 else None,
-               "physics_steps_per_s": round(phys_steps / wall, 1) if wall > 0 else None}
-    text = json.dumps(summary, indent=1)
-    (out / SUMMARY).write_text(text)
-    (dataset_dir / DATASET_SUMMARY).write_text(text)
-    _track(cfg, out, summary)
+    stats = simulate(cfg, plan, writer, todo, show, on_batch, rollout_fn) if todo.size else SamplingStats()
+    summary = write_summary(cfg, plan, stats, out)
     log.info("%s: %d of %d samples done (%d failed: %s); this run %d samples at %s samples/s",
-             dataset_dir, counts["n_done"], spec.n_samples, counts["n_failed"], counts["failures"], n_sim,
-             summary["samples_per_s"])
+             dataset_dir, summary["n_done"], spec.n_samples, summary["n_failed"], summary["failures"],
+             stats.n_sim, summary["samples_per_s"])
     return summary
 
 
-def _track(cfg: DictConfig, out: Path, summary: Mapping[str, Any]) -> None:
-    from exoplore.tracking import Tracker, sweep_group
+def simulate(cfg: DictConfig, plan: SamplingPlan, writer: CoTShardWriter, todo: np.ndarray, show: bool,
+             on_batch: Callable[[np.ndarray], None] | None,
+             rollout_fn: Callable[..., Any] | None) -> SamplingStats:
+    """Roll the ``todo`` indices out in batches of ``env.num_envs`` on one env, a status file and a
+    shard per batch."""
+    from tqdm.auto import tqdm
 
-    metrics = {f"sample/{k}": float(summary[k]) for k in ("n_done", "n_valid", "n_failed", "samples_per_s")
-               if summary.get(k) is not None}
-    with Tracker(cfg.logger, out, config=cfg, run_name="sample", group=sweep_group(),
-                 job_type="sample") as tr:
-        tr.log(metrics, step=0)
+    from exoplore.rollout.runner import RolloutOptions, rollout
+
+    rollout_fn = rollout_fn or rollout
+    generator, sim, spec, dataset_dir = plan.generator, plan.sim, plan.spec, plan.dataset_dir
+    options = RolloutOptions.from_config(cfg.rollout)
+    cadence = writer.inputs(todo)["cadence_ratio"]
+    env = build_env(generator, sim, min(int(sim.env.num_envs), todo.size),
+                    float(options.durations(cadence).max()) + 1.0)
+    substeps = round(env.sim.dt_control / env.sim.model.opt.timestep)
+    bar = tqdm(total=spec.n_samples, initial=spec.n_samples - todo.size, desc="samples", unit="sample",
+               disable=not show)
+    stats = SamplingStats()
+    start = time.perf_counter()
+    try:
+        for lo in range(0, todo.size, env.num_envs):
+            index = todo[lo:lo + env.num_envs]
+            inputs = writer.inputs(index)
+            result = rollout_fn(generator, sim, rollout_samples(inputs), options=options, env=env,
+                                progress=False)
+            cols, status = batch_columns(inputs, result, str(cfg.speed_column))
+            write_status(dataset_dir, index, status)  # before the shard: a status never outlives it
+            writer.write(index, cols)
+            stats.n_sim += index.size
+            stats.n_nan += int(np.isnan(cols["cot"]).sum())
+            # the batch steps every sim until the last one ends (falls included)
+            stats.phys_steps += max(t.n_samples - 1 for t in result.trajectories) * env.num_envs * substeps
+            bar.update(index.size)
+            bar.set_postfix(failed=stats.n_nan, refresh=False)
+            if on_batch is not None:
+                on_batch(index)
+    finally:
+        stats.wall = time.perf_counter() - start
+        bar.close()
+        env.close()
+    return stats
 
 
-def validate_sample(cfg: DictConfig) -> Any:
-    """Schema, ranges and the training groups (as the eval apps do); raises ConfigError."""
-    from exoplore.eval_config import validate_eval
+def write_summary(cfg: DictConfig, plan: SamplingPlan, stats: SamplingStats, out: Path) -> dict[str, Any]:
+    """summary.json in the run dir and the dataset dir, and the tracker's record of it."""
+    spec, dataset_dir, wall = plan.spec, plan.dataset_dir, stats.wall
+    counts = dataset_counts(dataset_dir, spec.n_samples)
+    summary = {**counts, "dataset_dir": str(dataset_dir), "generator": str(cfg.generator),
+               "inputs": list(spec.input_names), "bounds": spec.bounds, "method": spec.method,
+               "seed": spec.seed, "warnings": list(spec.warnings), "n_simulated_this_run": int(stats.n_sim),
+               "n_failed_this_run": int(stats.n_nan), "rollout_wall_s": round(wall, 3),
+               "samples_per_s": round(stats.n_sim / wall, 3) if wall > 0 else None,
+               "physics_steps_per_s": round(stats.phys_steps / wall, 1) if wall > 0 else None}
+    text = json.dumps(summary, indent=1)
+    (out / SUMMARY).write_text(text)
+    (dataset_dir / DATASET_SUMMARY).write_text(text)
+    metrics = ("n_done", "n_valid", "n_failed", "samples_per_s")
+    track(cfg, out, "sample", {k: float(summary[k]) for k in metrics if summary.get(k) is not None})
+    return summary
 
-    return validate_eval(cfg)
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """The ``sample.py`` app: every check, then the rollouts into the dataset dir."""
+    return run_checked(lambda: check_sampling(cfg, run_dir()), lambda plan: run_sampling(cfg, run_dir(),
+                                                                                         plan=plan))
 
 
 ConfigStore.instance().store(name="sample_schema", node=SampleAppConfig)

@@ -32,6 +32,7 @@ from exoplore.config import (
     EnvConfig,
     ExoConfig,
 )
+from exoplore.pathology import make_pathology
 
 log = logging.getLogger(__name__)
 
@@ -72,8 +73,6 @@ def _pair(cfg: DictConfig, key: str, default: list[float]) -> tuple[float, float
 
 def _severity(cfg: DictConfig) -> tuple[tuple[float, float], tuple[float, float], str]:
     """(sampler range, preset range, preset name) of the config's pathology group."""
-    from exoplore.pathology import make_pathology
-
     node = OmegaConf.select(cfg, "pathology", default=None)
     spec = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else (node or "healthy")
     setup = make_pathology(spec)

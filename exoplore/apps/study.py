@@ -1,4 +1,5 @@
-"""Pathology-severity study (paper Appendix "Optimal exoskeleton gain trends in pathological gait").
+"""``study.py``: the pathology-severity study (paper Appendix "Optimal exoskeleton gain trends in
+pathological gait").
 
 Per preset (crouch, calcaneal, equinus, waddling, footdrop) and per seed (one CoT dataset from
 ``sample.py`` each, sampled with a ``severity`` input):
@@ -35,24 +36,26 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
-from matplotlib.figure import Figure
-from scipy.stats import linregress
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
 
-from exoplore.optimize.dataset import CoTDataset, load_dataset, read_manifest, require_valid
-from exoplore.optimize.losses import SURROGATE_LOSSES
-from exoplore.optimize.objective import GAIT_MODES, SpeedSweepObjective
-from exoplore.optimize.optimizers import OPTIMIZERS
-from exoplore.optimize.pipeline import build_named, settings_of
+from exoplore.apps.cli import run_checked
+from exoplore.apps.common import run_dir
+from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, settings_of
 from exoplore.optimize.speed import stride_interval
-from exoplore.optimize.surrogate import FitConfig, fit_config_from, fit_surrogate
 from exoplore.registry import build
 from exoplore.tables import write_rows
+
+if TYPE_CHECKING:
+    import torch
+
+    from exoplore.optimize.dataset import CoTDataset
+    from exoplore.optimize.surrogate import FitConfig
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +65,17 @@ MIN_SAMPLES = 10  # valid samples per dataset: fewer cannot fit a surrogate
 AXES = ("deviation", "raw")
 GAIN_CSV, FITS_CSV = "pathology_optimal_gain.csv", "pathology_fits.csv"
 GAIN_PNG, CV_PNG, SUMMARY = "pathology_gain_vs_severity.png", "pathology_cv.png", "study_summary.json"
+
+
+@dataclass
+class StudyAppConfig(CommonSchema):
+    """Root of ``conf/study.yaml``."""
+
+    datasets: Any = MISSING  # {preset: [dataset dir per seed, ...]}
+    speeds_kmh: list[float] = field(default_factory=lambda: [2.0, 2.5, 3.0, 3.5])
+    n_severities: int = 8
+    severity_axis: str = "deviation"
+    neutral: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -100,6 +114,8 @@ def neutral_severity(preset: str, overrides: Mapping[str, float] | None = None) 
 def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
     """Fail fast: datasets exist, have a severity input and enough valid samples; speeds,
     optimiser, fit settings."""
+    from exoplore.optimize.dataset import load_dataset, read_manifest, require_valid
+
     if not isinstance(datasets, Mapping) or not datasets:
         raise ValueError(f"datasets={datasets!r} is not allowed; need {{preset: [dataset_dir, ...]}}")
     speeds = np.asarray(cfg["speeds_kmh"], dtype=float).reshape(-1) * KMH
@@ -109,11 +125,8 @@ def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> t
         raise ValueError(f"n_severities={cfg['n_severities']!r} is not allowed; need >= 3 for a line fit")
     if cfg["severity_axis"] not in AXES:
         raise ValueError(f"severity_axis={cfg['severity_axis']!r} is not allowed; allowed: {', '.join(AXES)}")
-    if cfg["gait"] not in GAIT_MODES:
-        raise ValueError(f"gait={cfg['gait']!r} is not allowed; allowed: {', '.join(GAIT_MODES)}")
-    build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
-    fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
-    build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
+    check_gait(cfg)
+    fit_cfg = check_fit(cfg)
     for preset, paths in datasets.items():
         neutral_severity(preset, cfg.get("neutral"))
         if isinstance(paths, (str, Path)) or not paths:
@@ -132,7 +145,7 @@ def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> t
 
 def cot_variability(data: CoTDataset, dataset_dir: str | Path, model: torch.nn.Module) -> dict[str, float]:
     """``cv_cycles``, ``cv_residual`` and ``cv_samples`` of one dataset (module docstring)."""
-    from exoplore.optimize.sampling_app import read_status
+    from exoplore.optimize.dataset import read_status
 
     cot = data.cot
     mean = float(cot.mean())
@@ -150,6 +163,9 @@ def cot_variability(data: CoTDataset, dataset_dir: str | Path, model: torch.nn.M
 def optimal_gain_curve(model: torch.nn.Module, data: CoTDataset, severities: np.ndarray, speeds: np.ndarray,
                        cfg: Mapping) -> list[dict[str, float]]:
     """Per severity: the optimal kappa and dt averaged over ``speeds`` (surrogate held at severity)."""
+    from exoplore.optimize.objective import SpeedSweepObjective
+    from exoplore.optimize.optimizers import OPTIMIZERS
+
     optimiser = build(OPTIMIZERS, cfg["optimizer"])
     rows = []
     for s in severities:
@@ -166,6 +182,11 @@ def optimal_gain_curve(model: torch.nn.Module, data: CoTDataset, severities: np.
 def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_cfg: FitConfig,
               cfg: Mapping) -> tuple[SeedFit, list[dict[str, Any]]]:
     """Fit, optimise over the severity grid and fit the line for one dataset."""
+    from scipy.stats import linregress
+
+    from exoplore.optimize.dataset import load_dataset, require_valid
+    from exoplore.optimize.surrogate import fit_surrogate
+
     data = require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
     fit = fit_surrogate(data.inputs(), data.cot, data.input_names, hidden=cfg["surrogate"]["hidden"],
                         activations=cfg["surrogate"]["activations"], config=fit_cfg)
@@ -193,6 +214,8 @@ def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_
 def plot_gain_vs_severity(fits: Sequence[SeedFit], curves: Sequence[Mapping[str, Any]], axis: str,
                           png: Path) -> Path:
     """One panel per preset; per seed its optimal gains (markers) and fitted line, R^2 in the legend."""
+    from matplotlib.figure import Figure
+
     presets = list(dict.fromkeys(f.preset for f in fits))
     fig = Figure(figsize=(3.2 * len(presets), 3.0), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(presets), squeeze=False)[0])
@@ -212,6 +235,8 @@ def plot_gain_vs_severity(fits: Sequence[SeedFit], curves: Sequence[Mapping[str,
 
 def plot_cv(fits: Sequence[SeedFit], png: Path) -> Path:
     """Mean (over seeds) CoT CV per preset: per-cycle CV where available, else the residual CV."""
+    from matplotlib.figure import Figure
+
     presets = list(dict.fromkeys(f.preset for f in fits))
     use_cycles = all(np.isfinite(f.cv_cycles) for f in fits)
     key = "cv_cycles" if use_cycles else "cv_residual"
@@ -237,6 +262,8 @@ def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping, 
     """Run the study (module docstring) on ``{preset: [dataset dir per seed, ...]}``; returns the
     table (``pathology_fits.csv`` rows) and writes every output into ``out_dir``. ``checked``:
     :func:`check_study`'s result (computed here when not given)."""
+    import torch
+
     speeds, fit_cfg = checked or check_study(datasets, cfg)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -266,3 +293,11 @@ def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping, 
                "files": [GAIN_CSV, FITS_CSV, GAIN_PNG, CV_PNG]}
     (out / SUMMARY).write_text(json.dumps(summary, indent=1))
     return table
+
+
+def run(cfg: Any) -> list[dict[str, Any]]:
+    """The ``study.py`` app: every dataset and setting checked, then the study into the Hydra run dir."""
+    return run_checked(lambda: check_app(cfg), lambda plan: pathology_study(out_dir=run_dir(), **plan))
+
+
+ConfigStore.instance().store(name="study_schema", node=StudyAppConfig)

@@ -1,0 +1,100 @@
+"""What ``optimize.py`` and ``study.py`` share: the surrogate and optimiser keys and their checks.
+
+Why typed: untyped, ``surrogate.epochs=abc`` composed fine and failed deep inside the fit. First in
+each primary config's defaults list, the schema makes Hydra refuse an unknown key or a wrong
+type at composition, naming the key; ranges of the fit settings are checked by
+:class:`~exoplore.optimize.surrogate.FitConfig` (:func:`check_fit`), the others in
+``__post_init__``, all before any work. Defaults are the paper's (as in conf/*.yaml).
+Free-form nodes: ``surrogate_loss`` and ``optimizer`` (registered components with their own
+keyword arguments, checked by building them).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from exoplore.config import ConfigError, check, check_seed
+from exoplore.registry import build
+
+if TYPE_CHECKING:
+    from exoplore.optimize.surrogate import FitConfig
+
+@dataclass
+class SurrogateSchema:
+    """The surrogate's architecture and fit settings (exoplore/optimize/surrogate.py)."""
+
+    hidden: list[int] = field(default_factory=lambda: [256, 256])
+    activations: list[str] = field(default_factory=lambda: ["gelu", "tanh"])
+    epochs: int = 10_000
+    lr_init: float = 0.1
+    lr_end: float = 5e-4
+    schedule: str = "exponential"
+    batch_size: int | None = None
+    val_fraction: float = 0.1
+    patience: int | None = 2000
+    eval_every: int = 10
+    lambda_grad: float = 5e-2
+    lambda_l1: float = 5e-4
+    lambda_l2: float = 5e-4
+    seed: int = 0
+    device: str = "auto"
+
+
+@dataclass
+class CommonSchema:
+    """Keys optimize.py and study.py share."""
+
+    surrogate_loss: Any = None  # the surrogate_loss group (a registered loss)
+    surrogate: SurrogateSchema = field(default_factory=SurrogateSchema)
+    optimizer: Any = field(default_factory=lambda: {"name": "slsqp", "n_starts": 8})
+    gait: str = "free"
+    lambda_1: float = 0.01
+    lambda_2: float = 0.05
+    seed: int = 0
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        check_seed("seed", self.seed)  # first: surrogate.seed and optimizer.seed default to ${seed}
+        check_seed("surrogate.seed", self.surrogate.seed)
+        if isinstance(self.optimizer, dict) and "seed" in self.optimizer:
+            check_seed("optimizer.seed", self.optimizer["seed"])
+        check(self.torch_threads >= 1, "torch_threads", self.torch_threads, "an integer >= 1")
+
+
+def settings_of(cfg: DictConfig) -> dict:
+    """The plain settings of a composed optimize.yaml / study.yaml, after the typed schema's
+    range checks; a missing ``???`` value fails here."""
+    OmegaConf.to_object(cfg)
+    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+
+
+def build_named(key: str, registry: Any, spec: Any) -> Any:
+    """``build`` with an unknown name reported under its config key (``optimizer``, ``surrogate_loss``)."""
+    try:
+        return build(registry, spec)
+    except KeyError as err:
+        raise ConfigError(f"{key}: {err.args[0] if err.args else err}") from None
+
+
+def check_gait(cfg: Mapping) -> None:
+    """``gait`` is one of the objective's modes."""
+    from exoplore.optimize.objective import GAIT_MODES
+
+    if cfg["gait"] not in GAIT_MODES:
+        raise ValueError(f"gait={cfg['gait']!r} is not allowed; allowed: {', '.join(GAIT_MODES)}")
+
+
+def check_fit(cfg: Mapping) -> FitConfig:
+    """The optimiser, then the surrogate's fit settings and loss, each built once to check it."""
+    from exoplore.optimize.losses import SURROGATE_LOSSES
+    from exoplore.optimize.optimizers import OPTIMIZERS
+    from exoplore.optimize.surrogate import fit_config_from
+
+    build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
+    fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
+    build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
+    return fit_cfg

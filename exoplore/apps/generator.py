@@ -1,0 +1,166 @@
+"""What the apps that roll a generator out share (``rollout.py``, ``pws.py``, ``sample.py``).
+
+Their primary configs compose the training groups (env, model, exo, reward, mee, pathology, ppo,
+mcn, logger) so a generator is evaluated on the same simulation it was trained on; their
+schemas extend :class:`GeneratorSimConfig` (a :class:`~exoplore.config.TrainConfig`), so a typo
+in any key fails at composition. :func:`validate_eval` checks the ranges and hands the training
+part to :func:`exoplore.apps.common.prepare`.
+
+Simulation groups: with ``config_from_generator`` (default) the env/model/exo/reward/mee/
+pathology/mcn groups come from the config the trainer stored in the generator
+(``meta["config"]``), so the rollout matches training; ``env.num_envs`` and
+``env.physics_threads`` always come from the app's config (they are machine settings), and so
+do the groups listed in ``groups_from_app`` (``mee``, ``reward``: what is measured, not what the
+policy sees). :func:`load_checked_generator`, :func:`simulation_config` and :func:`build_env`
+are the one loader of a generator, its simulation and its env.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from exoplore.apps.common import prepare
+from exoplore.config import ConfigError, TrainConfig, check
+
+log = logging.getLogger(__name__)
+
+GENERATOR_FILE = "generator.pt"  # what exoplore.learn.trainer exports into its run dir
+SIM_GROUPS = ("env", "model", "exo", "reward", "mee", "pathology", "mcn")  # describe the simulation
+# Groups that may be taken from the app instead of the generator: they change what is measured
+# (the metabolic model of the CoT, the logged reward), never what the policy sees.
+APP_GROUPS = ("mee", "reward")
+MACHINE_ENV_KEYS = ("num_envs", "physics_threads")
+
+
+@dataclass
+class RolloutOptionsConfig:
+    """Which cycles count and how long each rollout runs (REFERENCE sec. 8)."""
+
+    skip_time: float = 3.0  # impl: the first 3 s are discarded
+    skip_cycles: int = 5  # paper: discard 5 cycles ...
+    n_cycles: int = 10  # ... and keep the next 10
+    extra_cycles: int = 2  # margin simulated beyond skip + keep (the last, partial cycle)
+    duration_s: float | None = None  # fixed rollout length; null = from the cycles and the cadence
+    max_duration_dev: float | None = 0.2
+    drop_last_cycle: bool = False
+    min_cycles: int = 1
+    phase0: float = 0.0  # initial gait phase of every rollout (deterministic start)
+    batch_size: int | None = None  # sims per batch; null = env.num_envs
+
+    def __post_init__(self) -> None:
+        check(self.skip_time >= 0, "rollout.skip_time", self.skip_time, ">= 0 s")
+        check(self.skip_cycles >= 0, "rollout.skip_cycles", self.skip_cycles, "an integer >= 0")
+        check(self.n_cycles >= 1, "rollout.n_cycles", self.n_cycles, "an integer >= 1")
+        check(self.extra_cycles >= 0, "rollout.extra_cycles", self.extra_cycles, "an integer >= 0")
+        check(self.duration_s is None or self.duration_s > 0, "rollout.duration_s", self.duration_s,
+              "> 0 s or null")
+        check(self.max_duration_dev is None or self.max_duration_dev > 0, "rollout.max_duration_dev",
+              self.max_duration_dev, "> 0 or null")
+        check(1 <= self.min_cycles <= self.n_cycles, "rollout.min_cycles", self.min_cycles,
+              f"an integer in [1, rollout.n_cycles={self.n_cycles}]")
+        check(0.0 <= self.phase0 < 1.0, "rollout.phase0", self.phase0, "[0, 1) cycles")
+        check(self.batch_size is None or self.batch_size >= 1, "rollout.batch_size", self.batch_size,
+              "an integer >= 1 or null")
+
+
+@dataclass
+class GeneratorSimConfig(TrainConfig):
+    """The simulation of an app that rolls a generator out: the generator's stored groups
+    (``config_from_generator``), except those named in ``groups_from_app``, e.g.
+    ``groups_from_app=[mee] mee=umberger2010`` measures the CoT in joules with another model."""
+
+    config_from_generator: bool = True  # simulate with the groups stored in the generator
+    groups_from_app: list[str] = field(default_factory=list)  # of APP_GROUPS
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        bad = [g for g in self.groups_from_app if g not in APP_GROUPS]
+        check(not bad, "groups_from_app", list(self.groups_from_app),
+              f"a list of {', '.join(APP_GROUPS)} (the others change what the policy sees)")
+
+
+TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))
+
+
+def train_view(cfg: DictConfig) -> DictConfig:
+    """The training part of an app config, typed as :class:`TrainConfig` (for ``prepare``)."""
+    part = OmegaConf.masked_copy(cfg, [k for k in TRAIN_KEYS if k in cfg])
+    return OmegaConf.merge(OmegaConf.structured(TrainConfig), part)
+
+
+def validate_eval(cfg: DictConfig) -> Any:
+    """Check every key and range of the app, then validate the training groups and set the threads.
+
+    Raises :class:`~exoplore.config.ConfigError` (or OmegaConf's error for a missing value); the
+    apps print it as one line (exoplore/apps/cli.py). The generator's contents and the training
+    ranges are checked later, by the app's own checks.
+    """
+    obj = OmegaConf.to_object(cfg)
+    generator = getattr(obj, "generator", None)
+    if generator is not None and not Path(generator).is_file():
+        raise ConfigError(f"generator={generator!r} is not a file; allowed: an exported generator "
+                          "(a training run's generator.pt)")
+    prepare(train_view(cfg))
+    return obj
+
+
+@dataclass
+class EvalPlan:
+    """What the checks of rollout.py / pws.py found: the loaded generator(s), the simulation, the
+    samples and the warnings of allowed extrapolation (written into the app's outputs)."""
+
+    generator: Any = None
+    sim: DictConfig | None = None
+    samples: list[dict] = field(default_factory=list)
+    warnings: dict[str, list[str]] = field(default_factory=dict)  # generator path -> warnings
+
+
+def load_checked_generator(path: str | Path, key: str = "generator") -> Any:
+    """The generator at ``path``; a file that is not one is a ConfigError naming ``key``."""
+    from exoplore.learn.export import load_generator
+
+    try:
+        return load_generator(path)
+    except ValueError as err:
+        text = str(err).removeprefix(str(path)).lstrip()  # the message starts with the path
+        raise ConfigError(f"{key}={str(path)!r} {text}") from None
+
+
+def simulation_config(cfg: DictConfig, generator) -> DictConfig:
+    """The config to build the env from: this app's groups, or the generator's stored ones."""
+    sim = OmegaConf.create({k: OmegaConf.to_container(cfg[k], resolve=True) for k in SIM_GROUPS if k in cfg})
+    sim.seed = int(cfg.seed)
+    stored = generator.meta.get("config") if isinstance(getattr(generator, "meta", None), dict) else None
+    if cfg.get("config_from_generator", True) and stored:
+        trained = OmegaConf.create(stored) if isinstance(stored, str) else OmegaConf.create(dict(stored))
+        for group in SIM_GROUPS:
+            if group in trained and group not in cfg.get("groups_from_app", ()):
+                sim[group] = OmegaConf.to_container(trained[group], resolve=True)
+        for key in MACHINE_ENV_KEYS:
+            sim.env[key] = cfg.env[key]
+    elif cfg.get("config_from_generator", True):
+        log.warning("the generator stores no training config; simulating with this app's groups")
+    return sim
+
+
+def check_gait_inputs(cfg: DictConfig, generator: Any, sim: DictConfig,
+                      inputs: list[tuple[str, str, Any]]) -> list[str]:
+    """``(input, key, value)`` against the generator's training ranges and the limits of ``sim``
+    (exoplore/rollout/ranges.py); returns the warnings of allowed extrapolation."""
+    from exoplore.rollout.ranges import check_inputs, generator_ranges
+
+    trained, hard = generator_ranges(generator, sim)
+    return check_inputs(inputs, trained, hard, bool(cfg.get("allow_extrapolation", False)))
+
+
+def build_env(generator: Any, sim: DictConfig, batch: int, horizon_s: float):
+    """The evaluation env of ``generator`` on ``sim`` (``batch`` sims, seeded with ``sim.seed``)."""
+    from exoplore.rollout.runner import build_eval_env
+
+    return build_eval_env(generator, sim, batch, horizon_s, seed=int(sim.seed))

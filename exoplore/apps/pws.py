@@ -1,0 +1,310 @@
+"""``pws.py``: evalPWS (Alg. 2) of a generator, or Alg. 1 (MEE selection) over a training multirun.
+
+``generator=PATH``: evalPWS over ``grid`` (stride x cadence ratios, exo at ``kappa``/``delay``,
+0 by default) -> ``pws_points.csv`` (every grid point with its status), ``pws.json`` and
+``pws_curve.png``/``.csv`` (speed-CoT with the human reference). ``select=MULTIRUN_DIR`` (one
+generator per job): evalPWS of every job that has ``generator.pt`` but no ``pws.json`` (or all
+with ``recompute``), written into the job directory, then ``select_mee_params`` +
+``write_selection`` into the run dir.
+
+Every input is checked first (:func:`check_pws`: config, grid, each generator and its training
+ranges, exoplore/rollout/ranges.py); the warnings of an allowed extrapolation go into pws.json.
+The simulation groups: exoplore/apps/generator.py.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from exoplore.analysis.pws import (
+    PWS_FILE,
+    eval_pws,
+    lower_envelope_index,
+    select_mee_params,
+    write_pws_json,
+    write_selection,
+)
+from exoplore.analysis.references import PWS_HUMAN
+from exoplore.apps.cli import fail, run_checked
+from exoplore.apps.common import run_dir, track
+from exoplore.apps.generator import (
+    GENERATOR_FILE,
+    EvalPlan,
+    GeneratorSimConfig,
+    RolloutOptionsConfig,
+    check_gait_inputs,
+    load_checked_generator,
+    simulation_config,
+    validate_eval,
+)
+from exoplore.config import ConfigError, check
+from exoplore.tables import write_rows
+
+if TYPE_CHECKING:
+    from exoplore.rollout.runner import RolloutResult
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PWSGridConfig:
+    """The (L, f) grid of evalPWS as env ratios: lists (``{start, stop, num}`` also accepted)."""
+
+    stride_ratio: Any = field(default_factory=lambda: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3])
+    cadence_ratio: Any = field(default_factory=lambda: [0.75, 0.83, 0.91, 0.99, 1.07, 1.15, 1.23, 1.31])
+
+
+@dataclass
+class PWSAppConfig(GeneratorSimConfig):
+    """Root of ``conf/pws.yaml``: evalPWS (Alg. 2) of one generator, or Alg. 1 over a multirun."""
+
+    generator: str | None = None  # exported generator to evaluate
+    select: str | None = None  # a training multirun dir: evalPWS per job, then pick (alpha, beta)
+    recompute: bool = False  # select mode: redo jobs that already have a pws.json
+    write_beside_generator: bool = False  # also write pws.json next to the generator
+    grid: PWSGridConfig = field(default_factory=PWSGridConfig)
+    kappa: float = 0.0  # Alg. 2 runs without assistance
+    delay: float = 0.0
+    severity: float | None = None
+    allow_extrapolation: bool = False  # grid or exo outside the generator's training ranges: warn, not fail
+    method: str = "argmin"  # argmin (paper) | quadratic | ralston
+    bin_width: float | None = 0.05
+    speed_from: str = "commanded"  # commanded (L, f of the grid, paper) | measured (from the cycles)
+    v_real: float = PWS_HUMAN
+    rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
+    figures: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check((self.generator is None) != (self.select is None), "generator/select",
+              (self.generator, self.select), "exactly one of generator=PATH or select=MULTIRUN_DIR")
+        check(self.method in ("argmin", "quadratic", "ralston"), "method", self.method,
+              "'argmin', 'quadratic' or 'ralston'")
+        check(self.bin_width is None or self.bin_width > 0, "bin_width", self.bin_width, "> 0 m/s or null")
+        check(self.speed_from in ("commanded", "measured"), "speed_from", self.speed_from,
+              "'commanded' or 'measured'")
+        check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")
+        check(self.kappa >= 0, "kappa", self.kappa, ">= 0 N m")
+
+
+def grid_axis(spec: Any, name: str) -> np.ndarray:
+    """A grid axis from a list of ratios or ``{start, stop, num}`` (inclusive linspace)."""
+    spec = OmegaConf.to_container(spec, resolve=True) if OmegaConf.is_config(spec) else spec
+    if isinstance(spec, dict):
+        missing = sorted({"start", "stop", "num"} - set(spec))
+        if missing or set(spec) - {"start", "stop", "num"}:
+            raise ValueError(f"grid.{name}={spec!r} is not allowed; allowed: a list or {{start, stop, num}}")
+        values = np.linspace(float(spec["start"]), float(spec["stop"]), int(spec["num"]))
+    else:
+        values = np.atleast_1d(np.asarray(spec, dtype=float))
+    if values.ndim != 1 or not values.size or not np.all(np.isfinite(values) & (values > 0)):
+        raise ValueError(f"grid.{name}={spec!r} is not allowed; allowed: one or more ratios > 0")
+    return values
+
+
+def pws_samples(cfg: DictConfig) -> list[dict]:
+    """The stride x cadence grid as rollout samples (stride-major)."""
+    strides = grid_axis(cfg.grid.stride_ratio, "stride_ratio")
+    cadences = grid_axis(cfg.grid.cadence_ratio, "cadence_ratio")
+    return [{"stride": float(s), "cadence": float(c), "kappa": float(cfg.kappa), "delay": float(cfg.delay),
+             "severity": cfg.severity} for s in strides for c in cadences]
+
+
+def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
+    """The (input, key, value) triples of the evalPWS grid and its exo setting."""
+    axes = [(name, f"grid.{key}", float(v))
+            for name, key in (("stride", "stride_ratio"), ("cadence", "cadence_ratio"))
+            for v in grid_axis(cfg.grid[key], key)]
+    exo = [(k, k, cfg[k]) for k in ("kappa", "delay", "severity")]
+    return [*axes, *exo]
+
+
+def write_speed_measures(result: RolloutResult, png: Path, bin_width: float | None,
+                         show_cot_human: bool = True) -> Path:
+    """CoT, step length and cadence against the *measured* speed of every valid grid point, and of
+    the lowest-CoT point per speed bin (the gait the CoT would choose), with the human references
+    (Ralston's CoT only where the CoT is in joules; Whittington & Thelen's three points)."""
+    from exoplore.analysis.figures import plot_speed_measures
+    from exoplore.rollout.cycles import measure_columns
+
+    cols = measure_columns(result.measures)
+    keys = ("speed", "cot_per_kg", "step_length", "cadence_hz")
+    grid = {k: np.asarray(cols[k], dtype=float) for k in keys}
+    best = lower_envelope_index(grid["speed"], grid["cot_per_kg"], bin_width)
+    conditions = {"grid points": grid, "lowest CoT per speed bin": {k: v[best] for k, v in grid.items()}}
+    files = plot_speed_measures(conditions, png, variables=keys[1:] if show_cot_human else keys[2:])
+    return files["png"]
+
+
+class PWSFailed(RuntimeError):
+    """No grid point gave a valid rollout, so there is no PWS."""
+
+
+def grid_gait(cfg: DictConfig, result: RolloutResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(L, f, CoT) of every grid point: the commanded or the measured gait (``speed_from``); a
+    failed point has CoT NaN and (L, f) = 1, which the CoT ignores."""
+    from exoplore.rollout.runner import commanded_gait
+
+    if cfg.speed_from == "measured":
+        L = np.array([m.step_length if m.valid else np.nan for m in result.measures])
+        f = np.array([m.cadence_hz if m.valid else np.nan for m in result.measures])
+    else:
+        L, f = commanded_gait(result.samples)
+    cot = np.array([m.cot_per_kg if m.valid else np.nan for m in result.measures])
+    L, f = np.where(np.isfinite(cot), L, 1.0), np.where(np.isfinite(cot), f, 1.0)
+    return L, f, cot
+
+
+def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str | Path,
+                       rollout_fn: Callable[..., RolloutResult] | None = None, progress: bool = True,
+                       warnings: list[str] | None = None):
+    """evalPWS of one generator into ``out_dir`` (pws_points.csv, pws.json, figure); returns the
+    :class:`~exoplore.analysis.PWSResult` or raises :class:`PWSFailed` (points still written).
+    ``rollout_fn`` replaces :func:`~exoplore.rollout.runner.rollout`; ``warnings``: those of
+    allowed extrapolation (:func:`check_pws`), kept in pws.json."""
+    from exoplore.mee.base import cot_unit
+    from exoplore.rollout.cycles import summarize
+    from exoplore.rollout.runner import RolloutOptions, measures_rows, rollout
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    generator = load_checked_generator(generator_path)
+    sim = simulation_config(cfg, generator)
+    result = (rollout_fn or rollout)(generator, sim, pws_samples(cfg),
+                                     options=RolloutOptions.from_config(cfg.rollout), progress=progress)
+    rows = measures_rows(result)
+    write_rows(out / "pws_points.csv", rows)
+    L, f, cot = grid_gait(cfg, result)
+    counts = summarize(result.measures)
+    if not np.isfinite(cot).any():
+        raise PWSFailed(f"evalPWS of {generator_path}: none of the {len(rows)} grid rollouts is valid "
+                        f"({counts['n_fell']} fell, {counts['n_too_few_cycles']} too few cycles, "
+                        f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}")
+    pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
+    mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
+    unit = cot_unit(mee["name"])
+    meta = {"generator": str(generator_path), "speed_from": cfg.speed_from, "kappa": float(cfg.kappa),
+            "delay": float(cfg.delay), "counts": counts, "rollout": OmegaConf.to_container(cfg.rollout),
+            "mee": mee, "warnings": list(warnings or [])}
+    write_pws_json(out, pws, cot_unit=unit, meta=meta)
+    if cfg.figures:
+        write_pws_figures(cfg, result, pws, unit, out)
+    log.info("PWS %.3f m/s (CoT %.3f %s) from %d valid of %d points -> %s", pws.pws, pws.cot_min, unit,
+             int(np.isfinite(cot).sum()), cot.size, out)
+    return pws
+
+
+def write_pws_figures(cfg: DictConfig, result: RolloutResult, pws, unit: str, out: Path) -> None:
+    """The speed-CoT curve and the speed measures; the human curves only where the CoT is in joules."""
+    from exoplore.analysis.figures import plot_pws_curves
+
+    joules = unit == "J/kg/m"
+    plot_pws_curves({"simulation": pws}, out / "pws_curve.png", show_human=joules, ylabel=f"CoT ({unit})")
+    write_speed_measures(result, out / "speed_measures.png", cfg.bin_width, show_cot_human=joules)
+
+
+def _job_dirs(root: Path) -> list[Path]:
+    """Hydra job directories (parents of ``.hydra/config.yaml``) under ``root``."""
+    return sorted(p.parent.parent for p in root.rglob(".hydra/config.yaml"))
+
+
+def _pending_generators(cfg: DictConfig) -> list[Path]:
+    """select mode: the generators of the jobs to evaluate (no pws.json yet, or all with recompute)."""
+    root = Path(cfg.select)
+    check(root.is_dir(), "select", cfg.select, "a training multirun directory")
+    jobs = _job_dirs(root)
+    check(bool(jobs), "select", cfg.select, "a multirun directory with Hydra jobs (<job>/.hydra/config.yaml)")
+    pending = []
+    for job in jobs:
+        if (job / PWS_FILE).is_file() and not cfg.recompute:
+            continue
+        if not (job / GENERATOR_FILE).is_file():
+            log.warning("%s: no %s; it is listed as missing in the selection", job, GENERATOR_FILE)
+            continue
+        pending.append(job / GENERATOR_FILE)
+    return pending
+
+
+def check_pws(cfg: DictConfig) -> EvalPlan:
+    """Every input of pws.py before any rollout: config, grid, each generator and its ranges."""
+    validate_eval(cfg)
+    inputs = grid_inputs(cfg)
+    paths = [Path(cfg.generator)] if cfg.generator is not None else _pending_generators(cfg)
+    key = "generator" if cfg.generator is not None else "select"
+    warnings = {}
+    for path in paths:
+        generator = load_checked_generator(path, key)
+        try:
+            warnings[str(path)] = check_gait_inputs(cfg, generator, simulation_config(cfg, generator), inputs)
+        except ConfigError as err:
+            raise ConfigError(f"{err} (generator {path})" if key == "select" else str(err)) from None
+    return EvalPlan(samples=pws_samples(cfg), warnings=warnings)
+
+
+def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., RolloutResult] | None = None,
+            progress: bool = True, plan: EvalPlan | None = None) -> dict[str, Any]:
+    """The work of ``pws.py`` (module docstring): one generator, or the selection over a multirun."""
+    plan = plan or check_pws(cfg)
+    if cfg.generator is not None:
+        return _pws_of_generator(cfg, Path(out_dir), rollout_fn, progress, plan)
+    return _select(cfg, Path(out_dir), rollout_fn, progress, plan)
+
+
+def _pws_of_generator(cfg: DictConfig, out: Path, rollout_fn, progress: bool, plan: EvalPlan) -> dict:
+    """``generator=PATH``: evalPWS into ``out`` (and beside the generator with write_beside_generator)."""
+    try:
+        pws = eval_generator_pws(cfg, cfg.generator, out, rollout_fn, progress,
+                                 plan.warnings[str(cfg.generator)])
+    except PWSFailed as err:
+        fail(str(err))
+    if cfg.write_beside_generator:
+        write_pws_json(Path(cfg.generator).parent, pws, meta={"generator": str(cfg.generator)})
+    track(cfg, out, "pws", {"pws": pws.pws, "cot_min": pws.cot_min, "n_invalid": pws.n_invalid})
+    return {"pws": pws.pws, "cot_min": pws.cot_min, "out_dir": str(out)}
+
+
+def _select(cfg: DictConfig, out: Path, rollout_fn, progress: bool, plan: EvalPlan) -> dict:
+    """``select=MULTIRUN_DIR``: evalPWS into each pending job dir, then Alg. 1 into ``out``."""
+    evaluated = []
+    for path, warnings in plan.warnings.items():
+        job = Path(path).parent
+        try:
+            eval_generator_pws(cfg, path, job, rollout_fn, progress, warnings)
+            evaluated.append({"job_dir": str(job), "status": "ok"})
+        except PWSFailed as err:
+            (job / PWS_FILE).unlink(missing_ok=True)  # a stale result must not stand in for this one
+            log.error("%s", err)
+            evaluated.append({"job_dir": str(job), "status": str(err)})
+    try:
+        selection = select_mee_params(Path(cfg.select), v_real=cfg.v_real)
+    except ValueError as err:
+        fail(f"pws select: {err}")
+    files = write_selection(selection, out)
+    summary = {"alpha": selection.alpha, "beta": selection.beta, "pws": selection.pws,
+               "error": selection.error,
+               "v_real": selection.v_real, "evaluated": evaluated, "jobs": selection.jobs,
+               "files": {k: str(v) for k, v in files.items()}}
+    (out / "selection.json").write_text(json.dumps(summary, indent=1, default=str))
+    track(cfg, out, "mee_selection", {"alpha": selection.alpha, "beta": selection.beta, "pws": selection.pws,
+                                      "abs_error": selection.error})
+    log.info("selected (alpha, beta) = (%s, %s): PWS %.3f m/s, |error| %.3f", selection.alpha, selection.beta,
+             selection.pws, selection.error)
+    return summary
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """The ``pws.py`` app: every check, then evalPWS (or the selection) into the Hydra run dir."""
+    return run_checked(lambda: check_pws(cfg), lambda plan: run_pws(cfg, run_dir(), plan=plan))
+
+
+ConfigStore.instance().store(name="pws_schema", node=PWSAppConfig)

@@ -1,0 +1,208 @@
+"""``report.py``: gather Hydra sweep directories into the paper's tables and figures.
+
+The jobs of each sweep, with their status (failed and missing jobs are listed, never fatal):
+exoplore/apps/sweeps.py; the tables and figures: exoplore/apps/report_tables.py.
+
+What :func:`build_report` writes (only the parts the results allow; the rest are listed in
+``report.json`` under ``skipped`` with the reason):
+``sweep_summary.csv`` (one row per job: sweep, job, num, status, error, overrides, labels,
+final metrics ``final/<metric>``, ``pws``, ``summary/<key>``), ``curves/<metric>.png|.csv``
+(training curves across jobs), ``mee_selection*.csv|png`` (PWS per (alpha, beta), Alg. 1),
+``optimum_table.csv`` + ``optimum_vs_speed.png`` (optimal kappa, dt per speed and label),
+``hei_vs_speed.png|.csv`` (RMS moment, assistive / resistive power vs speed per label), and
+``report.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from exoplore.analysis.pws import select_mee_params, write_selection
+from exoplore.analysis.references import PWS_HUMAN
+from exoplore.apps.cli import run_checked
+from exoplore.apps.common import run_dir
+from exoplore.apps.report_tables import (
+    hei_conditions,
+    optimum_rows,
+    plot_optima,
+    plot_training_curves,
+    safe_name,
+    summary_rows,
+)
+from exoplore.apps.sweeps import STATUSES, JobRecord, expected_jobs, gather, job_dirs, swept_keys
+from exoplore.config import check
+from exoplore.tables import write_rows
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ReportConfig:
+    """Root of ``conf/report.yaml`` (stored as ``report_schema``): typed, so a wrong type fails
+    at composition naming the key."""
+
+    sweeps: Any = MISSING  # a sweep dir or a list of them
+    label_by: list[str] | None = None
+    metrics: list[str] | None = None
+    figures: bool = True
+    v_real: float = PWS_HUMAN
+
+    def __post_init__(self) -> None:
+        check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")
+
+
+def sweep_dirs(sweeps: Any) -> list[str | Path]:
+    """``sweeps`` as a list (one directory or several)."""
+    return [sweeps] if isinstance(sweeps, (str, Path)) else list(sweeps)
+
+
+def check_sweeps(sweep_list: Sequence[str | Path]) -> list[str]:
+    """The sweep directories that do not exist yet (a later stage: tolerated while another one
+    exists); an error when none exists or none holds a job (a report of 0 jobs is a mistake)."""
+    if not sweep_list:
+        raise ValueError("sweeps=[] is not allowed; give one or more sweep directories")
+    missing = [str(s) for s in sweep_list if not Path(s).is_dir()]
+    if len(missing) == len(sweep_list):
+        raise FileNotFoundError(f"no sweep directory exists: sweeps={', '.join(missing)}")
+    present = [Path(s) for s in sweep_list if str(s) not in missing]
+    empty = [str(s) for s in present if not job_dirs(s) and not expected_jobs(s)]
+    if len(empty) == len(present):
+        raise ValueError(f"sweeps={', '.join(empty)} holds no Hydra job (no <job>/.hydra/config.yaml and no "
+                         "multirun.yaml); give the directory of a sweep (e.g. outputs/multirun/DATE/TIME)")
+    for s in empty:
+        log.warning("sweep directory %s holds no Hydra job; reporting the others", s)
+    return missing
+
+
+def check_report(cfg: DictConfig) -> dict[str, Any]:
+    """Every input of report.py before any work; returns :func:`build_report`'s keyword arguments."""
+    obj = OmegaConf.to_object(cfg)
+    check_sweeps(sweep_dirs(obj.sweeps))
+    return {"sweeps": obj.sweeps, "label_by": obj.label_by, "metrics": obj.metrics, "figures": obj.figures,
+            "v_real": float(obj.v_real)}
+
+
+def build_report(
+    sweeps: str | Path | Sequence[str | Path],
+    out_dir: str | Path,
+    label_by: Sequence[str] | None = None,
+    metrics: Sequence[str] | None = None,
+    figures: bool = True,
+    v_real: float = PWS_HUMAN,
+) -> dict[str, Any]:
+    """Gather ``sweeps`` into tables and figures under ``out_dir``; returns what ``report.json`` holds."""
+    sweep_list = sweep_dirs(sweeps)
+    missing_sweeps = check_sweeps(sweep_list)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for s in missing_sweeps:  # e.g. a stage that has not run yet: listed, the rest is reported
+        log.warning("sweep directory %s does not exist; reporting the others", s)
+    records = [rec for s in sweep_list if str(s) not in missing_sweeps for rec in gather(s)]
+    keys = list(label_by) if label_by else swept_keys(records)
+    files: dict[str, str] = {}
+    skipped: dict[str, str] = {}
+
+    files["summary"] = str(write_rows(out / "sweep_summary.csv", summary_rows(records, keys)))
+    if figures:
+        curves = plot_training_curves(records, keys, metrics, out)
+        files.update({f"curve:{m}": str(p) for m, p in curves.items()})
+        if not curves:
+            skipped["curves"] = "no job has logs/scalars (csv logger) for the requested metrics"
+    add_selection(records, len(sweep_list) == 1, v_real, out, files, skipped)
+    add_optima(records, keys, figures, out, files, skipped)
+    add_hei(records, keys, figures, out, files, skipped)
+
+    doc = report_doc(records, sweep_list, missing_sweeps, keys, files, skipped)
+    (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
+    for p in doc["problems"]:
+        log.warning("%s job %s (%s): %s", p["status"], p["num"], " ".join(p["overrides"]), p["error"])
+    log.info("%d jobs: %s -> %s", len(records), ", ".join(f"{v} {k}" for k, v in doc["counts"].items() if v),
+             out)
+    return doc
+
+
+def add_selection(records: Sequence[JobRecord], one_sweep: bool, v_real: float, out: Path,
+                  files: dict[str, str], skipped: dict[str, str]) -> None:
+    """Alg. 1 (MEE selection) of every sweep whose jobs have pws.json (a sub-folder per sweep
+    when there are several)."""
+    with_pws = [r for r in records if r.file("pws.json") is not None]
+    if not with_pws:
+        skipped["mee_selection"] = "no job has pws.json (run pws.py select=<sweep dir>)"
+        return
+    for sweep in dict.fromkeys(r.sweep for r in with_pws):
+        try:
+            selection = select_mee_params(sweep, v_real=v_real)
+        except (ValueError, KeyError) as err:
+            skipped[f"mee_selection:{sweep}"] = str(err)
+            continue
+        sub = out if one_sweep else out / safe_name(str(sweep))
+        files.update({f"mee_selection:{k}": str(v) for k, v in write_selection(selection, sub).items()})
+
+
+def add_optima(records: Sequence[JobRecord], keys: Sequence[str], figures: bool, out: Path,
+               files: dict[str, str], skipped: dict[str, str]) -> None:
+    """The optimum table of the optimize.py jobs and its figure."""
+    optima = optimum_rows(records, keys)
+    if not optima:
+        skipped["optimum_table"] = "no job has optimum.csv (optimize.py)"
+        return
+    files["optimum_table"] = str(write_rows(out / "optimum_table.csv", optima))
+    if figures:
+        files["optimum_vs_speed"] = str(plot_optima(optima, out))
+
+
+def add_hei(records: Sequence[JobRecord], keys: Sequence[str], figures: bool, out: Path,
+            files: dict[str, str], skipped: dict[str, str]) -> None:
+    """Assist moment and power against speed from the rollout.py jobs."""
+    hei = hei_conditions(records, keys)
+    if hei and figures:
+        from exoplore.analysis.figures import plot_hei_vs_speed
+
+        files["hei_vs_speed"] = str(plot_hei_vs_speed(hei, out / "hei_vs_speed.png")["png"])
+    elif not hei:
+        skipped["hei_vs_speed"] = "no job has valid rollouts in measures.csv (rollout.py)"
+
+
+def report_doc(records: Sequence[JobRecord], sweep_list: Sequence[str | Path], missing_sweeps: list[str],
+               keys: list[str], files: dict[str, str], skipped: dict[str, str]) -> dict[str, Any]:
+    """What report.json holds: the sweeps, job counts by status, the jobs that are not ok, the files."""
+    counts = {s: sum(r.status == s for r in records) for s in STATUSES}
+    problems = [
+        {
+            "sweep": str(r.sweep),
+            "job": r.job,
+            "num": r.num,
+            "status": r.status,
+            "error": r.error,
+            "overrides": r.overrides,
+        }
+        for r in records
+        if r.status != "ok"
+    ]
+    return {
+        "sweeps": [str(s) for s in sweep_list],
+        "missing_sweeps": missing_sweeps,
+        "n_jobs": len(records),
+        "counts": counts,
+        "label_by": keys,
+        "problems": problems,
+        "files": files,
+        "skipped": skipped,
+    }
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """The ``report.py`` app: the sweeps checked, then the report into the Hydra run dir."""
+    return run_checked(lambda: check_report(cfg), lambda kwargs: build_report(out_dir=run_dir(), **kwargs))
+
+
+ConfigStore.instance().store(name="report_schema", node=ReportConfig)

@@ -1,0 +1,165 @@
+"""The tables and figures ``report.py`` draws from the jobs of its sweeps (exoplore/apps/sweeps.py)."""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from exoplore.apps.sweeps import (
+    JobRecord,
+    job_label,
+    label_value,
+    read_csv,
+    read_json,
+    read_scalars,
+    to_float,
+)
+
+
+def summary_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict[str, Any]]:
+    """One row per job: identity, status, labels and final metrics."""
+    rows = []
+    for r in records:
+        row: dict[str, Any] = {
+            "sweep": str(r.sweep),
+            "job": r.job,
+            "num": "" if r.num is None else r.num,
+            "status": r.status,
+            "error": r.error or "",
+            "overrides": " ".join(r.overrides),
+        }
+        row.update({k: label_value(r, k) for k in keys})
+        if r.path is not None:
+            for metric, arr in read_scalars(r.path).items():
+                row[f"final/{metric}"] = float(arr[-1, 1])
+                row["final_step"] = max(int(arr[-1, 0]), int(row.get("final_step", 0) or 0))
+            pws = read_json(r.file("pws.json"))
+            if "pws" in pws:
+                row["pws"], row["cot_min"] = to_float(pws.get("pws")), to_float(pws.get("cot_min"))
+            for k, v in read_json(r.file("summary.json")).items():
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    row[f"summary/{k}"] = v
+        rows.append(row)
+    return rows
+
+
+def safe_name(metric: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", metric)
+
+
+def plot_training_curves(
+    records: Sequence[JobRecord], keys: Sequence[str], metrics: Sequence[str] | None, out_dir: Path
+) -> dict[str, Path]:
+    """One figure per metric, one line per job (``curves/<metric>.png`` and the plotted ``.csv``).
+
+    ``metrics=None`` plots every metric any job logged."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    series: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
+    for r in records:
+        if r.path is None:
+            continue
+        for metric, arr in read_scalars(r.path).items():
+            series[metric][job_label(r, keys) if keys else r.job] = arr
+    wanted = sorted(series) if metrics is None else [m for m in metrics if m in series]
+    files = {}
+    for metric in wanted:
+        fig = Figure(figsize=(5.5, 3.6), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
+        rows = []
+        for label, arr in series[metric].items():
+            ax.plot(arr[:, 0], arr[:, 1], lw=1.2, label=label)
+            rows += [[label, s, v] for s, v in arr]
+        ax.set(xlabel="PPO iteration", ylabel=metric, title=metric)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+        png = out_dir / "curves" / f"{safe_name(metric)}.png"
+        png.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(png, dpi=120)
+        with png.with_suffix(".csv").open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["job", "step", "value"])
+            w.writerows(rows)
+        files[metric] = png
+    return files
+
+
+def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict[str, Any]]:
+    """optimize.py's ``optimum.csv`` of every job, one row per (job, speed), with the job's labels
+    and its ``conditions`` (e.g. the pathology severity the optimum is for)."""
+    rows = []
+    for r in records:
+        path = r.file("optimum.csv")
+        if path is None:
+            continue
+        conditions = OmegaConf.select(r.config, "conditions", default=None) if r.config is not None else None
+        conditions = (
+            OmegaConf.to_container(conditions) if OmegaConf.is_config(conditions) else (conditions or {})
+        )
+        for row in read_csv(path):
+            rows.append(
+                {
+                    "job": r.job,
+                    "label": job_label(r, keys),
+                    **{k: label_value(r, k) for k in keys},
+                    **{f"condition/{k}": v for k, v in conditions.items()},
+                    **{k: to_float(v) for k, v in row.items()},
+                }
+            )
+    return rows
+
+
+def plot_optima(rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
+    from exoplore.optimize.figures import plot_optimum_vs_speed
+
+    runs: dict[str, SimpleNamespace] = {}
+    for label in dict.fromkeys(r["label"] for r in rows):
+        sel = sorted((r for r in rows if r["label"] == label), key=lambda r: r["speed"])
+        runs[label] = SimpleNamespace(
+            **{
+                k: np.array([r[k] for r in sel])
+                for k in ("speed", "stride_ratio", "cadence_ratio", "kappa", "delay", "cot")
+            }
+        )
+        runs[label].speeds = runs[label].speed
+    return plot_optimum_vs_speed(
+        runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed_plot.csv"
+    )
+
+
+def hei_conditions(
+    records: Sequence[JobRecord], keys: Sequence[str], speed_decimals: int = 2
+) -> dict[str, dict[str, np.ndarray]]:
+    """Per label: mean RMS assist moment and mean assistive / resistive power over the valid
+    rollouts (``measures.csv``) at each commanded speed (rounded to ``speed_decimals`` m/s)."""
+    from exoplore.analysis.figures import HEI_VARIABLES
+
+    pooled: dict[str, dict[float, list[list[float]]]] = defaultdict(lambda: defaultdict(list))
+    for r in records:
+        path = r.file("measures.csv")
+        if path is None:
+            continue
+        for row in read_csv(path):
+            if str(row.get("valid", "")).lower() not in ("true", "1") or "commanded_speed" not in row:
+                continue
+            values = [to_float(row.get(k)) for k in HEI_VARIABLES]
+            if all(math.isfinite(v) for v in values):
+                speed = round(to_float(row["commanded_speed"]), speed_decimals)
+                pooled[job_label(r, keys)][speed].append(values)
+    out = {}
+    for label, by_speed in pooled.items():
+        speeds = sorted(by_speed)
+        means = np.array([np.mean(by_speed[v], axis=0) for v in speeds])
+        out[label] = {"speed": np.array(speeds), **{k: means[:, i] for i, k in enumerate(HEI_VARIABLES)}}
+    return out
