@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from exoplore.config import train_config
 from exoplore.envs import make_env
 from exoplore.learn.export import load_generator
 
@@ -33,7 +34,7 @@ def survival(gen, cfg, level: float, phases: np.ndarray, seconds: float) -> np.n
     node.env.horizon_s = seconds + 1.0
     if level == 0:
         node.assist = "none"
-    env = make_env(node, mcn=gen.mcn, num_envs=len(phases), seed=0)
+    env = make_env(train_config(node), mcn=gen.mcn, num_envs=len(phases), seed=0)
     try:
         if level > 0:
             if env.sim.assist is None or not hasattr(env.sim.assist, "level"):

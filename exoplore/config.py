@@ -322,6 +322,19 @@ def check_known_keys(node: DictConfig, schema: type, prefix: str = "") -> None:
             check_known_keys(node[key], child_type, f"{full}.")
 
 
+def train_config(cfg: Any) -> TrainConfig:
+    """The typed root config of a composed DictConfig, a mapping or YAML text (schema defaults
+    for what it lacks; a generator's stored config is YAML text); a TrainConfig passes through.
+    The one conversion from Hydra's config to what the layers below the apps take."""
+    if isinstance(cfg, TrainConfig):
+        return cfg
+    node = OmegaConf.create(cfg) if isinstance(cfg, (str, dict)) else cfg
+    if not isinstance(node, DictConfig):
+        raise ConfigError(f"expected a TrainConfig, a DictConfig or a mapping, got {type(cfg).__name__}")
+    check_known_keys(node, TrainConfig)
+    return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), node))
+
+
 def validate(cfg: DictConfig) -> TrainConfig:
     """Check keys, every range and every registry-backed group before any work starts."""
     check_known_keys(cfg, TrainConfig)

@@ -8,13 +8,14 @@ import mujoco
 import numpy as np
 import pytest
 
+from exoplore.config import ExoConfig, ModelConfig
 from exoplore.sim.model import build_model
 from exoplore.sim.muscles import MuscleAffineMap, MuscleCurves, muscle_bias, muscle_gain, muscle_table
 
 
 @pytest.fixture(scope="module")
 def human():
-    return build_model({}, {"enabled": True})
+    return build_model(ModelConfig(), ExoConfig(enabled=True))
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +137,7 @@ def test_per_sim_parameters_follow_a_modified_model(human, amap):
 
 
 def test_activation_dynamics_model_maps_activation():
-    h = build_model({"activation_dynamics": True}, {"enabled": False})
+    h = build_model(ModelConfig(activation_dynamics=True), ExoConfig(enabled=False))
     s = random_states(h, 4, np.random.default_rng(4))
     f = MuscleAffineMap(h)(s["qpos"], s["moment"], s["length"], s["velocity"])
     assert rel_err(f.torque(s["act"]), s["ref"]) < 1e-8

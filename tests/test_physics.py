@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from exoplore.config import ExoConfig, ModelConfig
 from exoplore.sim.model import build_model
 from exoplore.sim.physics import BatchBackend, PhysicsBackend
 
@@ -16,7 +17,7 @@ N = 4
 
 @pytest.fixture(scope="module")
 def human():
-    return build_model({}, {"enabled": True})
+    return build_model(ModelConfig(), ExoConfig(enabled=True))
 
 
 def start_states(human, rng):

@@ -7,6 +7,7 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
+from exoplore.config import train_config
 from exoplore.envs import make_env
 from exoplore.learn.export import export_generator, load_generator
 from exoplore.learn.posenet import make_posenet
@@ -84,7 +85,7 @@ def test_matches_a_manual_env_loop(setup):
     cfg, gen = setup
     res = rollout(gen, cfg, [SAMPLES[0]], options=OPTS, duration_s=0.2, progress=False)
     traj = res.trajectories[0]
-    env = make_env(cfg, mcn=gen.mcn, num_envs=1)
+    env = make_env(train_config(cfg), mcn=gen.mcn, num_envs=1)
     env.set_params(stride=1.0, cadence=1.0, kappa=5.0, delay=0.1, phase0=0.0)
     td = env.reset()
     x, rate = [float(td["info", "pelvis_pos"][0, 0])], []

@@ -45,7 +45,7 @@ def test_80_muscles_driven_by_activation(bare_human):
 
 
 def test_activation_dynamics_option_keeps_mujoco_dynamics():
-    h = build_model({"activation_dynamics": True}, {"enabled": False})
+    h = build_model(ModelConfig(activation_dynamics=True), ExoConfig(enabled=False))
     assert h.model.na == 80
     assert np.all(h.model.actuator_dyntype[h.muscle_actuators] == mujoco.mjtDyn.mjDYN_MUSCLE)
 
@@ -232,11 +232,11 @@ def test_config_files_compose(compose):
 
 def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ConfigError, match="model.name='gait2392'"):
-        build_model({"name": "gait2392"})
+        build_model(ModelConfig(name="gait2392"))
     with pytest.raises(ConfigError, match="model.feet"):
-        build_model({"feet": "round"})
+        build_model(ModelConfig(feet="round"))
     with pytest.raises(ValueError, match="model.height=1.2"):
-        build_model({"height": 1.2})
+        build_model(ModelConfig(height=1.2))
 
 
 def test_reset_pose_stands_on_the_stance_foot_with_the_swing_foot_clear(exo_human):

@@ -4,13 +4,14 @@ import mujoco
 import numpy as np
 import pytest
 
+from exoplore.config import ExoConfig, ModelConfig
 from exoplore.sim.model import build_model, lowest_point
 from exoplore.sim.standing import ANKLE_JOINTS, COM_AHEAD_OF_ANKLE_M, quiet_standing_qpos
 
 
 @pytest.fixture(scope="module")
 def human():
-    return build_model({}, {"enabled": False})
+    return build_model(ModelConfig(), ExoConfig(enabled=False))
 
 
 def com_minus_ankles_x(human, qpos) -> float:

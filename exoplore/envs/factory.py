@@ -1,25 +1,25 @@
-"""``make_env(cfg)``: the gait env from the composed Hydra config (train.yaml groups).
+"""``make_env(cfg, mcn)``: the gait env of a typed root config (:class:`exoplore.config.TrainConfig`).
 
-Reads ``cfg.env`` (EnvConfig), ``cfg.model`` (ModelConfig), ``cfg.exo`` (ExoConfig; absent =
-the schema defaults), ``cfg.reward`` (RewardComposer), ``cfg.mee`` (metabolic model),
-``cfg.pathology`` (preset + severity sampler; absent = healthy) and ``cfg.seed``. Plain dicts
-and dataclasses work as well as DictConfigs. The MCN comes from the caller (a trained one, or a
+Reads ``cfg.env`` (EnvConfig), ``cfg.model`` (ModelConfig), ``cfg.exo`` (ExoConfig),
+``cfg.reward`` (RewardComposer), ``cfg.mee`` (metabolic model; None = alpha_beta),
+``cfg.pathology`` (preset + severity sampler; None = healthy), ``cfg.assist``, ``cfg.balance``
+and ``cfg.seed``; :func:`exoplore.config.train_config` makes the typed config from a composed
+one, once, at the caller. The MCN comes from the caller (a trained one, or a
 factory for a fresh one: :func:`exoplore.learn.training_env.make_training_env`), so this layer
 never imports the learning code that sits above it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from typing import Any
+import dataclasses
+from collections.abc import Callable
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 
 import exoplore.mee as mee_pkg
 import exoplore.pathology as pathology_pkg
 import exoplore.rewards  # noqa: F401  (registers the reward terms)
-from exoplore.config import EnvConfig, ExoConfig, ModelConfig, Phase0SamplerConfig, resolve_threads
+from exoplore.config import Phase0SamplerConfig, TrainConfig, resolve_threads
 from exoplore.envs.gait_env import PHASE0_SEED_OFFSET, GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
 from exoplore.pathology.sampler import SeveritySampler
@@ -31,32 +31,8 @@ from exoplore.sim.root_assist import make_root_assist
 from exoplore.sim.stable_pd import DEFAULT_KP
 
 
-def _get(cfg: Any, key: str) -> Any:
-    if cfg is None:
-        return None
-    if isinstance(cfg, Mapping) or isinstance(cfg, DictConfig):
-        return cfg.get(key)
-    return getattr(cfg, key, None)
-
-
-def _plain(node: Any) -> Any:
-    if isinstance(node, DictConfig):
-        return OmegaConf.to_container(node, resolve=True)
-    return node
-
-
-def _as(node: Any, cls: type) -> Any:
-    node = _plain(node)
-    if node is None:
-        return cls()
-    if isinstance(node, cls):
-        return node
-    return cls(**dict(node))
-
-
 def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
     """The adaptive start-phase sampler, or None for the paper's uniform start phase."""
-    cfg = _as(cfg, Phase0SamplerConfig)
     if cfg.sampling == "uniform":
         return None
     return SeveritySampler(0.0, 1.0, mode="adaptive", bins=cfg.bins, temperature=cfg.temperature,
@@ -65,7 +41,7 @@ def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
 
 
 def make_env(
-    cfg: Any,
+    cfg: TrainConfig,
     mcn: torch.nn.Module | Callable[[torch.Tensor, int], torch.nn.Module],
     device: str | torch.device = "cpu",
     num_envs: int | None = None,
@@ -74,32 +50,29 @@ def make_env(
     """Build model, physics backend (``env.physics_threads``), controllers, reward composer,
     metabolic model and pathology, and the :class:`GaitEnv` over ``env.num_envs`` sims
     (``num_envs`` overrides it). ``mcn``: the MCN module (``mcn(A, tau_active) -> a``), or a
-    factory ``mcn(related_rows, n_leg_dofs) -> module`` for a fresh one sized to this body."""
+    factory ``mcn(related_rows, n_leg_dofs) -> module`` for a fresh one sized to this body.
+    ``cfg`` is typed: :func:`exoplore.config.train_config` makes one from a composed config."""
+    if not isinstance(cfg, TrainConfig):
+        raise TypeError(f"make_env takes a TrainConfig, got {type(cfg).__name__}; "
+                        "exoplore.config.train_config(cfg) converts a composed config")
     if mcn is None:
         raise TypeError("make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "
                         "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)")
-    env_cfg = _as(_get(cfg, "env"), EnvConfig)
-    model_cfg = _as(_get(cfg, "model"), ModelConfig)
-    if not model_cfg.kp:  # no model group composed: the stable-PD module's documented gains
-        model_cfg.kp = dict(DEFAULT_KP)
-    exo_cfg = _as(_get(cfg, "exo"), ExoConfig)
-    seed = int(_get(cfg, "seed") or 0) if seed is None else int(seed)
+    env_cfg, exo_cfg = cfg.env, cfg.exo
+    model_cfg = cfg.model if cfg.model.kp else dataclasses.replace(cfg.model, kp=dict(DEFAULT_KP))
+    seed = int(cfg.seed) if seed is None else int(seed)
     n = env_cfg.num_envs if num_envs is None else int(num_envs)
 
     human = build_model(model_cfg, exo_cfg)
     backend = BatchBackend(
         human.model, n, resolve_threads(env_cfg.physics_threads), fields=(*DEFAULT_FIELDS, "qfrc_constraint")
     )
-    path_cfg = _plain(_get(cfg, "pathology")) or "healthy"
-    pathology = pathology_pkg.make_pathology(path_cfg, seed=seed)
-    reward_cfg = _plain(_get(cfg, "reward"))
-    if reward_cfg is None:
-        raise ValueError(
-            "cfg.reward is missing; compose conf/train.yaml (reward group) or pass a reward dict"
-        )
-    composer = RewardComposer.from_config(reward_cfg)
-    mee_cfg = _plain(_get(cfg, "mee")) or "alpha_beta"
-    mee_model = mee_pkg.make_metabolic_model(mee_cfg, mee_pkg.MuscleTable.from_mujoco(human.model))
+    pathology = pathology_pkg.make_pathology(cfg.pathology or "healthy", seed=seed)
+    if cfg.reward is None:
+        raise ValueError("cfg.reward is missing; compose conf/train.yaml (reward group) or set a reward dict")
+    composer = RewardComposer.from_config(cfg.reward)
+    muscles = mee_pkg.MuscleTable.from_mujoco(human.model)
+    mee_model = mee_pkg.make_metabolic_model(cfg.mee or "alpha_beta", muscles)
 
     ranges = ParamRanges(
         stride=tuple(env_cfg.stride_ratio),
@@ -118,10 +91,10 @@ def make_env(
         exo_cfg=exo_cfg,
         pathology=pathology,
         activation_fn=None,
-        assist=make_root_assist(_plain(_get(cfg, "assist")), n),
+        assist=make_root_assist(cfg.assist, n),
         actuation=env_cfg.actuation,
         task=env_cfg.task,
-        balance=make_balance(_plain(_get(cfg, "balance"))),
+        balance=make_balance(cfg.balance),
         phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
         seed=seed,
     )

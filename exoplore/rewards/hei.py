@@ -14,6 +14,7 @@ from tensordict import TensorDictBase
 from exoplore.config import ConfigError
 from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
+from exoplore.sim.exo_controller import IMPL_GAIN_SCALE_NM  # the one 30 N m: K = 30 Nm * k
 
 EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
 
@@ -26,8 +27,8 @@ class _ExoPowerTerm(RewardTerm):
     where = "reward.exo_power_term"
     FORMS: tuple[str, ...] = ()
 
-    def __init__(self, form: str | None = None, z_scale: float = 5.0, gain_scale_nm: float = 30.0,
-                 gain_eps_nm: float = 1e-6) -> None:
+    def __init__(self, form: str | None = None, z_scale: float = 5.0,
+                 gain_scale_nm: float = IMPL_GAIN_SCALE_NM, gain_eps_nm: float = 1e-6) -> None:
         super().__init__()
         form = self.FORMS[0] if form is None else form
         if form not in self.FORMS:

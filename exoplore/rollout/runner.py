@@ -22,6 +22,7 @@ cadence_ratio`` (the commanded cycle period), i.e. with the paper's 5 + 10 cycle
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -29,10 +30,10 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
 from torchrl.envs import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
+from exoplore.config import train_config
 from exoplore.envs import make_env
 from exoplore.rollout.cycles import CycleOptions, GaitMeasures, gait_measures
 from exoplore.rollout.trajectory import Trajectory
@@ -183,12 +184,11 @@ class _BatchRecorder:
 def build_eval_env(generator, cfg, batch: int, horizon_s: float, seed: int | None):
     """The env an evaluation runs a generator in: its training config, ``horizon_s`` episodes,
     and never a root assist (rollout, pws, sample and study all build it here)."""
-    node = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True)) if OmegaConf.is_config(cfg) else \
-        OmegaConf.create(dict(cfg))
-    node.env = node.get("env") or {}
-    node.env.horizon_s = float(horizon_s)
-    node.assist = "none"  # virtual root assistance is a training aid only, never in an evaluation
-    env = make_env(node, mcn=generator.mcn, num_envs=batch, seed=seed)
+    typed = train_config(cfg)
+    # virtual root assistance is a training aid only, never in an evaluation
+    episodes = dataclasses.replace(typed.env, horizon_s=float(horizon_s))
+    env = make_env(dataclasses.replace(typed, env=episodes, assist="none"), mcn=generator.mcn,
+                   num_envs=batch, seed=seed)
     assert not env.sim.assist.active, "an evaluation env must not carry a root assist"
     return env
 
@@ -218,7 +218,7 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
     durations = opts.durations(cols["cadence"])
     own_env = env is None
     if own_env:
-        env_batch = opts.batch_size or int(_cfg_get(cfg, "env", "num_envs") or 64)
+        env_batch = opts.batch_size or train_config(cfg).env.num_envs
         env_batch = min(env_batch, n_samples)
         env = build_eval_env(generator, cfg, env_batch, float(durations.max()) + 1.0, seed)
     else:
@@ -245,15 +245,6 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
     measures = [gait_measures(t, copts) for t in trajectories]
     return RolloutResult(samples=cols, trajectories=trajectories, measures=measures, options=opts,
                          qpos=qpos_out, model=env.sim.model, control_hz=1.0 / env.sim.dt_control)
-
-
-def _cfg_get(cfg: Any, *path: str) -> Any:
-    node = cfg
-    for key in path:
-        if node is None:
-            return None
-        node = node.get(key) if hasattr(node, "get") else getattr(node, key, None)
-    return node
 
 
 @torch.no_grad()

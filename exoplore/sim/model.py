@@ -29,7 +29,6 @@ import functools
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -68,16 +67,6 @@ def _myolegs_spec() -> mujoco.MjSpec:
         import myo_sim
 
         return myo_sim.load_spec("myolegs")
-
-
-def _as_cfg(cfg: Any, cls: type) -> Any:
-    if cfg is None:
-        return cls()
-    if isinstance(cfg, cls):
-        return cfg
-    if isinstance(cfg, Mapping) or hasattr(cfg, "items"):
-        return cls(**dict(cfg.items()))
-    raise ConfigError(f"expected a {cls.__name__} or a mapping of its fields, got {type(cfg).__name__}")
 
 
 @dataclass
@@ -332,11 +321,13 @@ def _foot_geoms(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(geoms), np.asarray(side)
 
 
-def build_model(model_cfg: ModelConfig | Mapping | None = None,
-                exo_cfg: ExoConfig | Mapping | None = None) -> HumanModel:
-    """Compile the human (+ exo) for ``model_cfg`` / ``exo_cfg`` (dataclasses or mappings)."""
-    model_cfg = _as_cfg(model_cfg, ModelConfig)
-    exo_cfg = _as_cfg(exo_cfg, ExoConfig)
+def build_model(model_cfg: ModelConfig | None = None, exo_cfg: ExoConfig | None = None) -> HumanModel:
+    """Compile the human (+ exo) for ``model_cfg`` / ``exo_cfg`` (None: the schema defaults)."""
+    model_cfg = ModelConfig() if model_cfg is None else model_cfg
+    exo_cfg = ExoConfig() if exo_cfg is None else exo_cfg
+    if not isinstance(model_cfg, ModelConfig) or not isinstance(exo_cfg, ExoConfig):
+        raise TypeError(f"build_model takes a ModelConfig and an ExoConfig, got {type(model_cfg).__name__} "
+                        f"and {type(exo_cfg).__name__}")
     if model_cfg.name != "myolegs":
         raise ConfigError(f"model.name={model_cfg.name!r} is not allowed; allowed: 'myolegs'")
     spec = _myolegs_spec().copy()
