@@ -38,8 +38,10 @@ def survival(gen, cfg, level: float, phases: np.ndarray, seconds: float) -> np.n
     try:
         if level > 0:
             if env.sim.assist is None or not hasattr(env.sim.assist, "level"):
-                raise SystemExit(f"the generator was trained without a root assist ({cfg.get('assist')}); "
-                                 "only --levels 0 applies")
+                raise SystemExit(
+                    f"the generator was trained without a root assist ({cfg.get('assist')}); "
+                    "only --levels 0 applies"
+                )
             env.sim.assist.level = float(level)
         env.set_params(stride=1.0, cadence=1.0, phase0=phases, kappa=0.0, delay=0.0)
         policy = gen.policy_module()
@@ -75,13 +77,29 @@ def main() -> None:
     rows = []
     for level in args.levels:
         up = survival(gen, cfg, level, phases, args.seconds)
-        rows.append({"level": level, "mean_up_s": round(float(up.mean()), 2),
-                     "min_up_s": round(float(up.min()), 2),
-                     "walked": int((up >= args.seconds).sum()), "of": len(phases)})
-        print(f"assist level {level:5.3f}: up {up.mean():5.2f} s on average (min {up.min():5.2f} s), "
-              f"{rows[-1]['walked']}/{len(phases)} walked {args.seconds:g} s")
-    print(json.dumps({"generator": str(args.generator), "iteration": gen.meta.get("iteration"),
-                      "seconds": args.seconds, "levels": rows}))
+        rows.append(
+            {
+                "level": level,
+                "mean_up_s": round(float(up.mean()), 2),
+                "min_up_s": round(float(up.min()), 2),
+                "walked": int((up >= args.seconds).sum()),
+                "of": len(phases),
+            }
+        )
+        print(
+            f"assist level {level:5.3f}: up {up.mean():5.2f} s on average (min {up.min():5.2f} s), "
+            f"{rows[-1]['walked']}/{len(phases)} walked {args.seconds:g} s"
+        )
+    print(
+        json.dumps(
+            {
+                "generator": str(args.generator),
+                "iteration": gen.meta.get("iteration"),
+                "seconds": args.seconds,
+                "levels": rows,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -58,20 +58,25 @@ def window_mean(values: list[float], k: int) -> float:
 
 
 def row_of(it: int, frames: int, wall_s: float, m: dict) -> dict:
-    return {"iter": it, "env_steps": frames, "wall_s": wall_s,
-            "ep_len_s": m.get("train/episode_length_all_s", math.nan),
-            "assist": m.get("assist/level", 0.0),
-            "vel_err": m.get("train/velocity_error", math.nan),
-            "mcn_err": m.get("mcn/relative_torque_error", math.nan),
-            "reward": m["train/reward"]}
+    return {
+        "iter": it,
+        "env_steps": frames,
+        "wall_s": wall_s,
+        "ep_len_s": m.get("train/episode_length_all_s", math.nan),
+        "assist": m.get("assist/level", 0.0),
+        "vel_err": m.get("train/velocity_error", math.nan),
+        "mcn_err": m.get("mcn/relative_torque_error", math.nan),
+        "reward": m["train/reward"],
+    }
 
 
 def rows_from_run(run_dir: Path) -> list[dict]:
     """Per-iteration rows from a run's CSV logs (``<step>,<value>`` files)."""
     scalars = run_dir / "logs" / "scalars"
     if not scalars.is_dir():
-        raise SystemExit(f"error: --from-run {run_dir}: no logs/scalars there "
-                         "(a train.py run dir with logger=csv)")
+        raise SystemExit(
+            f"error: --from-run {run_dir}: no logs/scalars there (a train.py run dir with logger=csv)"
+        )
     series = {}
     for key, names in COLUMNS.items():
         for name in names:
@@ -85,10 +90,18 @@ def rows_from_run(run_dir: Path) -> list[dict]:
     for it in iters:
         get = {k: v.get(it, math.nan) for k, v in series.items()}
         wall += get.get("collect_s", 0.0) + get.get("learn_s", 0.0)
-        rows.append({"iter": it, "env_steps": int(get.get("env_steps", 0)), "wall_s": wall,
-                     "ep_len_s": get.get("ep_len_s", math.nan), "assist": get.get("assist", 0.0),
-                     "vel_err": get.get("vel_err", math.nan), "mcn_err": get.get("mcn_err", math.nan),
-                     "reward": get.get("reward", math.nan)})
+        rows.append(
+            {
+                "iter": it,
+                "env_steps": int(get.get("env_steps", 0)),
+                "wall_s": wall,
+                "ep_len_s": get.get("ep_len_s", math.nan),
+                "assist": get.get("assist", 0.0),
+                "vel_err": get.get("vel_err", math.nan),
+                "mcn_err": get.get("mcn_err", math.nan),
+                "reward": get.get("reward", math.nan),
+            }
+        )
     return rows
 
 
@@ -135,17 +148,21 @@ HEADER = "iter  env_steps   wall_s  ep_len_s  assist  vel_err  mcn_err  reward"
 
 
 def fmt(r: dict) -> str:
-    return (f"{r['iter']:4d} {r['env_steps']:10d} {r['wall_s']:8.0f} {r['ep_len_s']:9.2f} {r['assist']:7.3f} "
-            f"{r['vel_err']:8.3f} {r['mcn_err']:8.3f} {r['reward']:7.3f}")
+    return (
+        f"{r['iter']:4d} {r['env_steps']:10d} {r['wall_s']:8.0f} {r['ep_len_s']:9.2f} {r['assist']:7.3f} "
+        f"{r['vel_err']:8.3f} {r['mcn_err']:8.3f} {r['reward']:7.3f}"
+    )
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--minutes", type=float, default=40.0, help="wall-clock training budget")
     parser.add_argument("--out", type=Path, default=REPO / "outputs" / "benchmarks" / "learning")
-    parser.add_argument("--from-run", type=Path, default=None,
-                        help="summarise an existing run dir's logs instead of training")
+    parser.add_argument(
+        "--from-run", type=Path, default=None, help="summarise an existing run dir's logs instead of training"
+    )
     parser.add_argument("overrides", nargs="*", help="Hydra overrides of conf/train.yaml")
     args = parser.parse_args()
     if args.from_run is not None:
@@ -160,11 +177,14 @@ def main() -> None:
         raise SystemExit("error: no iterations to summarise")
 
     fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
-    for ax, key, label in zip(axes, ("ep_len_s", "assist", "vel_err", "mcn_err"),
-                              ("mean episode length [s]", "root assist level", "|v - v_des| [m/s]",
-                               "MCN relative torque error"), strict=True):
-        ax.plot([r["env_steps"] for r in rows], [r[key] for r in rows])
-        ax.set_xlabel("control steps")
+    for ax, key, label in zip(
+        axes,
+        ("ep_len_s", "assist", "vel_err", "mcn_err"),
+        ("mean episode length [s]", "root assist level", "|v - v_des| [m/s]", "MCN relative torque error"),
+        strict=True,
+    ):
+        ax.plot([r["env_steps"] / 1e6 for r in rows], [r[key] for r in rows])
+        ax.set_xlabel("control steps [millions]")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     fig.tight_layout()

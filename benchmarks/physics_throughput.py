@@ -89,8 +89,9 @@ def main() -> None:
         t2 = time.perf_counter()
         tau_mcn = tau[:, leg_dofs]
         tau_mcn[:, hip_cols] -= tau_exo
-        terms = amap.dense_terms(qpos, backend.actuator_moment, backend.actuator_length,
-                                 backend.actuator_velocity, curves, A_out)
+        terms = amap.dense_terms(
+            qpos, backend.actuator_moment, backend.actuator_length, backend.actuator_velocity, curves, A_out
+        )
         _target = tau_mcn - terms.b  # the MCN's input with A
         t3 = time.perf_counter()
         ctrl[:, human.muscle_actuators] = activations[k]
@@ -126,8 +127,16 @@ def main() -> None:
     print("substep parts per batch step (us): " + ", ".join(f"{k} {v:.0f}" for k, v in per_step_us.items()))
     print(f"unstable sims at the end: {int(backend.unstable.sum())}")
     ratio = substep_rate / raw_rate
-    print(json.dumps({"n_sims": n, "raw_steps_per_s": round(raw_rate, 1),
-                      "substep_steps_per_s": round(substep_rate, 1), "ratio": round(ratio, 3)}))
+    print(
+        json.dumps(
+            {
+                "n_sims": n,
+                "raw_steps_per_s": round(raw_rate, 1),
+                "substep_steps_per_s": round(substep_rate, 1),
+                "ratio": round(ratio, 3),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

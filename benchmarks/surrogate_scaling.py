@@ -168,13 +168,33 @@ def measure_sampling(args) -> dict:
     env = {**os.environ, "PYTHONPATH": str(root)}
     with tempfile.TemporaryDirectory() as tmp:
         steps = [
-            [sys.executable, str(root / "train.py"), "experiment=smoke", "logger=none",
-             f"hydra.run.dir={tmp}/gen"],
-            [sys.executable, str(root / "sample.py"), f"generator={tmp}/gen/generator.pt",
-             f"n_samples={args.sample_n}", f"env.num_envs={args.sample_envs}",
-             f"env.physics_threads={args.threads}", "progress=false", f"hydra.run.dir={tmp}/sample"],
-            [sys.executable, str(root / "benchmarks" / "physics_throughput.py"), "--n-sims",
-             str(args.sample_envs), "--threads", str(args.threads), "--steps", "300"],
+            [
+                sys.executable,
+                str(root / "train.py"),
+                "experiment=smoke",
+                "logger=none",
+                f"hydra.run.dir={tmp}/gen",
+            ],
+            [
+                sys.executable,
+                str(root / "sample.py"),
+                f"generator={tmp}/gen/generator.pt",
+                f"n_samples={args.sample_n}",
+                f"env.num_envs={args.sample_envs}",
+                f"env.physics_threads={args.threads}",
+                "progress=false",
+                f"hydra.run.dir={tmp}/sample",
+            ],
+            [
+                sys.executable,
+                str(root / "benchmarks" / "physics_throughput.py"),
+                "--n-sims",
+                str(args.sample_envs),
+                "--threads",
+                str(args.threads),
+                "--steps",
+                "300",
+            ],
         ]
         outs = []
         for cmd in steps:
@@ -185,12 +205,18 @@ def measure_sampling(args) -> dict:
         summary = json.loads((Path(tmp) / "sample" / "summary.json").read_text())
     raw = json.loads(outs[2].strip().splitlines()[-1])["raw_steps_per_s"]
     per_sample = summary["physics_steps_per_s"] / summary["samples_per_s"]  # physics steps per sample
-    return {"samples_per_s": summary["samples_per_s"], "physics_steps_per_s": summary["physics_steps_per_s"],
-            "steps_per_sample": round(per_sample, 1), "raw_steps_per_s": raw,
-            "raw_samples_per_s": round(raw / per_sample, 3),
-            "fraction_of_raw": round(summary["samples_per_s"] * per_sample / raw, 3),
-            "n_samples": summary["n_simulated_this_run"], "n_envs": args.sample_envs, "threads": args.threads,
-            "failures": summary["failures"]}
+    return {
+        "samples_per_s": summary["samples_per_s"],
+        "physics_steps_per_s": summary["physics_steps_per_s"],
+        "steps_per_sample": round(per_sample, 1),
+        "raw_steps_per_s": raw,
+        "raw_samples_per_s": round(raw / per_sample, 3),
+        "fraction_of_raw": round(summary["samples_per_s"] * per_sample / raw, 3),
+        "n_samples": summary["n_simulated_this_run"],
+        "n_envs": args.sample_envs,
+        "threads": args.threads,
+        "failures": summary["failures"],
+    }
 
 
 def main() -> None:

@@ -97,10 +97,14 @@ def train_rates(cfg, env, iterations: int) -> dict[str, float]:
             wall = time.perf_counter() - t0
         finally:
             trainer.close(close_env=False)
-    return {"collect_control_steps_per_s": frames / collect, "train_control_steps_per_s": frames / wall,
-            "ppo_s_per_iter": ppo.total / iterations,
-            "mcn_s_per_iter": (mcn.total if mcn else 0.0) / iterations,
-            "update_s_per_iter": (wall - collect) / iterations, "iteration_s": wall / iterations}
+    return {
+        "collect_control_steps_per_s": frames / collect,
+        "train_control_steps_per_s": frames / wall,
+        "ppo_s_per_iter": ppo.total / iterations,
+        "mcn_s_per_iter": (mcn.total if mcn else 0.0) / iterations,
+        "update_s_per_iter": (wall - collect) / iterations,
+        "iteration_s": wall / iterations,
+    }
 
 
 def main() -> None:
@@ -122,28 +126,38 @@ def main() -> None:
         env.close()
     from exoplore.config import resolve_threads
 
-    print(f"physics threads {resolve_threads(cfg.env.physics_threads)}, "
-          f"torch threads {torch.get_num_threads()} "
-          f"(update {resolve_threads(cfg.update_threads)}), batch {cfg.ppo.frames_per_batch}")
+    print(
+        f"physics threads {resolve_threads(cfg.env.physics_threads)}, "
+        f"torch threads {torch.get_num_threads()} "
+        f"(update {resolve_threads(cfg.update_threads)}), batch {cfg.ppo.frames_per_batch}"
+    )
     print(f"raw physics bound: {raw:,.0f} control steps/s")
     print(f"env:               {env_rate:,.0f} control steps/s ({env_rate / raw:.2f} of raw)")
     print(f"collection:        {train['collect_control_steps_per_s']:,.0f} control steps/s")
-    print(f"update:            {train['update_s_per_iter']:.2f} s/iteration "
-          f"(PPO {train['ppo_s_per_iter']:.2f} s, MCN {train['mcn_s_per_iter']:.2f} s)")
-    print(f"end to end:        {train['train_control_steps_per_s']:,.0f} control steps/s "
-          f"({train['train_control_steps_per_s'] / raw:.2f} of raw), {train['iteration_s']:.1f} s/iteration")
-    print(json.dumps({
-        "n_sims": args.n,
-        "raw_control_steps_per_s": round(raw, 1),
-        "env_control_steps_per_s": round(env_rate, 1),
-        "collect_control_steps_per_s": round(train["collect_control_steps_per_s"], 1),
-        "train_control_steps_per_s": round(train["train_control_steps_per_s"], 1),
-        "update_s_per_iter": round(train["update_s_per_iter"], 3),
-        "ppo_s_per_iter": round(train["ppo_s_per_iter"], 3),
-        "mcn_s_per_iter": round(train["mcn_s_per_iter"], 3),
-        "env_ratio": round(env_rate / raw, 3),
-        "train_ratio": round(train["train_control_steps_per_s"] / raw, 3),
-    }))
+    print(
+        f"update:            {train['update_s_per_iter']:.2f} s/iteration "
+        f"(PPO {train['ppo_s_per_iter']:.2f} s, MCN {train['mcn_s_per_iter']:.2f} s)"
+    )
+    print(
+        f"end to end:        {train['train_control_steps_per_s']:,.0f} control steps/s "
+        f"({train['train_control_steps_per_s'] / raw:.2f} of raw), {train['iteration_s']:.1f} s/iteration"
+    )
+    print(
+        json.dumps(
+            {
+                "n_sims": args.n,
+                "raw_control_steps_per_s": round(raw, 1),
+                "env_control_steps_per_s": round(env_rate, 1),
+                "collect_control_steps_per_s": round(train["collect_control_steps_per_s"], 1),
+                "train_control_steps_per_s": round(train["train_control_steps_per_s"], 1),
+                "update_s_per_iter": round(train["update_s_per_iter"], 3),
+                "ppo_s_per_iter": round(train["ppo_s_per_iter"], 3),
+                "mcn_s_per_iter": round(train["mcn_s_per_iter"], 3),
+                "env_ratio": round(env_rate / raw, 3),
+                "train_ratio": round(train["train_control_steps_per_s"] / raw, 3),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -33,12 +33,18 @@ GRID = [(s, c) for s in (0.8, 1.0, 1.2) for c in (0.85, 1.0, 1.15)]
 
 
 def main() -> dict:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--generator", type=Path, default=REPO / "models" / "healthy_noexo" / "generator.pt")
     parser.add_argument("--seconds", type=float, default=20.0)
-    parser.add_argument("--phases", type=float, nargs="+", default=list(PHASES),
-                        help="start phases at the reference gait (default: the acceptance's five)")
+    parser.add_argument(
+        "--phases",
+        type=float,
+        nargs="+",
+        default=list(PHASES),
+        help="start phases at the reference gait (default: the acceptance's five)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     gen = load_generator(args.generator)
@@ -49,8 +55,13 @@ def main() -> dict:
     cases = [("phase", 1.0, 1.0, p) for p in args.phases] + [("grid", s, c, 0.0) for s, c in GRID]
     n = len(cases)
     env = build_eval_env(gen, cfg, batch=n, horizon_s=args.seconds + 1.0, seed=0)
-    env.set_params(stride=np.array([c[1] for c in cases]), cadence=np.array([c[2] for c in cases]),
-                   phase0=np.array([c[3] for c in cases]), kappa=0.0, delay=0.0)
+    env.set_params(
+        stride=np.array([c[1] for c in cases]),
+        cadence=np.array([c[2] for c in cases]),
+        phase0=np.array([c[3] for c in cases]),
+        kappa=0.0,
+        delay=0.0,
+    )
     policy = gen.policy_module()
     td = env.reset()
     alive, fell = np.ones(n, bool), np.full(n, args.seconds)
@@ -74,21 +85,37 @@ def main() -> dict:
         v_des = float(target_speed(s, c))
         speed = (x_end[i] - x0[i]) / max(fell[i], 1e-9)
         ok_speed = abs(speed - v_des) <= 0.15 * v_des
-        rows.append({"kind": kind, "stride": s, "cadence": c, "phase0": p, "up_s": round(float(fell[i]), 2),
-                     "walked": bool(alive[i]), "speed": round(float(speed), 3), "target": round(v_des, 3),
-                     "speed_ok": bool(ok_speed), "strikes": strikes[i].tolist()})
+        rows.append(
+            {
+                "kind": kind,
+                "stride": s,
+                "cadence": c,
+                "phase0": p,
+                "up_s": round(float(fell[i]), 2),
+                "walked": bool(alive[i]),
+                "speed": round(float(speed), 3),
+                "target": round(v_des, 3),
+                "speed_ok": bool(ok_speed),
+                "strikes": strikes[i].tolist(),
+            }
+        )
         print(rows[-1])
     phase = [r for r in rows if r["kind"] == "phase"]
     grid = [r for r in rows if r["kind"] == "grid"]
     phase_ok = [r["walked"] and r["speed_ok"] and min(r["strikes"]) >= 15 for r in phase]
-    summary = {"generator": os.path.relpath(args.generator), "iteration": gen.meta.get("iteration"),
-               "frames": gen.meta.get("frames"), "phases_walking": int(sum(phase_ok)),
-               "phases_up_mean_s": round(float(np.mean([r["up_s"] for r in phase])), 2),
-               "grid_walking": int(sum(r["walked"] for r in grid)),
-               "grid_up_mean_s": round(float(np.mean([r["up_s"] for r in grid])), 2),
-               "accepted": bool(sorted(args.phases) == sorted(PHASES) and all(phase_ok)
-                                and sum(r["walked"] for r in grid) >= 7),
-               "wall_s": round(time.perf_counter() - start, 1)}
+    summary = {
+        "generator": os.path.relpath(args.generator),
+        "iteration": gen.meta.get("iteration"),
+        "frames": gen.meta.get("frames"),
+        "phases_walking": int(sum(phase_ok)),
+        "phases_up_mean_s": round(float(np.mean([r["up_s"] for r in phase])), 2),
+        "grid_walking": int(sum(r["walked"] for r in grid)),
+        "grid_up_mean_s": round(float(np.mean([r["up_s"] for r in grid])), 2),
+        "accepted": bool(
+            sorted(args.phases) == sorted(PHASES) and all(phase_ok) and sum(r["walked"] for r in grid) >= 7
+        ),
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
     print(json.dumps(summary))
     return summary
 

@@ -55,9 +55,15 @@ def main(overrides: list[str]) -> dict:
             break
         td = out
     env.close()
-    result = {"overrides": overrides, "n_sims": n, "mean_survival_s": round(float(fell_at.mean()), 3),
-              "median_survival_s": round(float(np.median(fell_at)), 3), "alive_at_end": int(alive.sum()),
-              "forward_velocity_end": round(speed, 3), "wall_s": round(time.perf_counter() - start, 1)}
+    result = {
+        "overrides": overrides,
+        "n_sims": n,
+        "mean_survival_s": round(float(fell_at.mean()), 3),
+        "median_survival_s": round(float(np.median(fell_at)), 3),
+        "alive_at_end": int(alive.sum()),
+        "forward_velocity_end": round(speed, 3),
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
     print("reward terms of the sims still up at the end:", terms)
     print(json.dumps(result))
     return result

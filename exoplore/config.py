@@ -43,8 +43,12 @@ def check_range(key: str, value: Any, lo: float, hi: float) -> None:
     if isinstance(value, (list, tuple)):
         check(len(values) == 2 and values[0] <= values[1], key, value, "a [low, high] pair, low <= high")
     for v in values:
-        check(isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi, key, value,
-              f"values in [{lo}, {hi}]")
+        check(
+            isinstance(v, (int, float)) and math.isfinite(v) and lo <= v <= hi,
+            key,
+            value,
+            f"values in [{lo}, {hi}]",
+        )
 
 
 def cpu_cores() -> int:
@@ -56,8 +60,12 @@ def cpu_cores() -> int:
 
 
 def check_threads(key: str, value: Any) -> None:
-    check(value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value >= 1),
-          key, value, "'auto' (one per core of this machine) or an integer >= 1")
+    check(
+        value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value >= 1),
+        key,
+        value,
+        "'auto' (one per core of this machine) or an integer >= 1",
+    )
 
 
 def resolve_threads(value: Any) -> int:
@@ -67,8 +75,12 @@ def resolve_threads(value: Any) -> int:
 
 def check_seed(key: str, value: Any) -> None:
     """A seed numpy and torch both accept (a negative one fails only after the env is built)."""
-    check(isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= SEED_MAX, key, value,
-          f"an integer in [0, {SEED_MAX}]")
+    check(
+        isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= SEED_MAX,
+        key,
+        value,
+        f"an integer in [0, {SEED_MAX}]",
+    )
 
 
 @dataclass
@@ -84,10 +96,18 @@ class Phase0SamplerConfig:
     ema: float = 0.1
 
     def __post_init__(self) -> None:
-        check(self.sampling in ("uniform", "adaptive"), "env.phase0_sampler.sampling", self.sampling,
-              "'uniform' or 'adaptive'")
-        check(isinstance(self.bins, int) and self.bins >= 1, "env.phase0_sampler.bins", self.bins,
-              "an integer >= 1")
+        check(
+            self.sampling in ("uniform", "adaptive"),
+            "env.phase0_sampler.sampling",
+            self.sampling,
+            "'uniform' or 'adaptive'",
+        )
+        check(
+            isinstance(self.bins, int) and self.bins >= 1,
+            "env.phase0_sampler.bins",
+            self.bins,
+            "an integer >= 1",
+        )
         check(self.temperature > 0, "env.phase0_sampler.temperature", self.temperature, "> 0")
         check(0.0 <= self.uniform_mix <= 1.0, "env.phase0_sampler.uniform_mix", self.uniform_mix, "[0, 1]")
         check(0.0 < self.ema <= 1.0, "env.phase0_sampler.ema", self.ema, "(0, 1]")
@@ -118,8 +138,12 @@ class EnvConfig:
     def __post_init__(self) -> None:
         check(self.num_envs >= 1, "env.num_envs", self.num_envs, "an integer >= 1")
         check_threads("env.physics_threads", self.physics_threads)
-        check(self.control_hz > 0 and self.sim_hz % self.control_hz == 0, "env.control_hz",
-              self.control_hz, f"a positive divisor of env.sim_hz={self.sim_hz}")
+        check(
+            self.control_hz > 0 and self.sim_hz % self.control_hz == 0,
+            "env.control_hz",
+            self.control_hz,
+            f"a positive divisor of env.sim_hz={self.sim_hz}",
+        )
         check(self.horizon_s > 0, "env.horizon_s", self.horizon_s, "> 0 seconds")
         check(0 < self.fall_height < 1.5, "env.fall_height", self.fall_height, "(0, 1.5) metres")
         check_range("env.stride_ratio", self.stride_ratio, *STRIDE_LIMIT)
@@ -127,10 +151,18 @@ class EnvConfig:
         check(self.action_scale > 0, "env.action_scale", self.action_scale, "> 0 rad")
         check(self.phase_scale > 0, "env.phase_scale", self.phase_scale, "> 0")
         spread = self.gait_spread_iters
-        check(len(spread) == 2 and 0 <= spread[0] <= spread[1], "env.gait_spread_iters", spread,
-              "[start, end] iterations, 0 <= start <= end")
-        check(self.actuation in ("muscles", "torque"), "env.actuation", self.actuation,
-              "'muscles' (MCN, the paper) or 'torque' (ideal joint torques)")
+        check(
+            len(spread) == 2 and 0 <= spread[0] <= spread[1],
+            "env.gait_spread_iters",
+            spread,
+            "[start, end] iterations, 0 <= start <= end",
+        )
+        check(
+            self.actuation in ("muscles", "torque"),
+            "env.actuation",
+            self.actuation,
+            "'muscles' (MCN, the paper) or 'torque' (ideal joint torques)",
+        )
         check(self.task in ("walk", "stand"), "env.task", self.task, "'walk' or 'stand'")
 
 
@@ -170,8 +202,12 @@ class ExoConfig:
     def __post_init__(self) -> None:
         check_range("exo.gain_nm", self.gain_nm, *GAIN_LIMIT)
         check_range("exo.delay_s", self.delay_s, *DELAY_LIMIT)
-        check(self.signal in ("sin_r_minus_sin_l", "sin_of_difference"), "exo.signal", self.signal,
-              "'sin_r_minus_sin_l' (paper) or 'sin_of_difference'")
+        check(
+            self.signal in ("sin_r_minus_sin_l", "sin_of_difference"),
+            "exo.signal",
+            self.signal,
+            "'sin_r_minus_sin_l' (paper) or 'sin_of_difference'",
+        )
         check(0.0 < self.filter_alpha <= 1.0, "exo.filter_alpha", self.filter_alpha, "(0, 1]")
         check(self.control_hz > 0, "exo.control_hz", self.control_hz, "> 0 Hz")
         check(self.pelvis_mass >= 0.05, "exo.pelvis_mass", self.pelvis_mass, ">= 0.05 kg")
@@ -203,8 +239,12 @@ class PPOConfig:
         check(self.lr > 0, "ppo.lr", self.lr, "> 0")
         check(self.lr_final is None or self.lr_final > 0, "ppo.lr_final", self.lr_final, "> 0 or null")
         check(self.lr_decay_iters >= 1, "ppo.lr_decay_iters", self.lr_decay_iters, ">= 1")
-        check(self.frames_per_batch >= self.minibatch_size >= 1, "ppo.minibatch_size",
-              self.minibatch_size, f"in [1, ppo.frames_per_batch={self.frames_per_batch}]")
+        check(
+            self.frames_per_batch >= self.minibatch_size >= 1,
+            "ppo.minibatch_size",
+            self.minibatch_size,
+            f"in [1, ppo.frames_per_batch={self.frames_per_batch}]",
+        )
         check(self.epochs >= 1, "ppo.epochs", self.epochs, ">= 1")
         check(0 < self.gamma <= 1, "ppo.gamma", self.gamma, "(0, 1]")
         check(0 <= self.lmbda <= 1, "ppo.lmbda", self.lmbda, "[0, 1]")
@@ -249,8 +289,12 @@ class WandbConfig:
     tags: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        check(self.mode in ("offline", "online", "disabled"), "logger.wandb.mode", self.mode,
-              "'offline', 'online' or 'disabled'")
+        check(
+            self.mode in ("offline", "online", "disabled"),
+            "logger.wandb.mode",
+            self.mode,
+            "'offline', 'online' or 'disabled'",
+        )
 
 
 @dataclass
@@ -262,8 +306,12 @@ class LoggerConfig:
     wandb: WandbConfig = field(default_factory=WandbConfig)
 
     def __post_init__(self) -> None:
-        check(self.backend in ("csv", "wandb", "none"), "logger.backend", self.backend,
-              "'csv', 'wandb' or 'none'")
+        check(
+            self.backend in ("csv", "wandb", "none"),
+            "logger.backend",
+            self.backend,
+            "'csv', 'wandb' or 'none'",
+        )
         check(self.log_every >= 1, "logger.log_every", self.log_every, ">= 1")
 
 

@@ -118,8 +118,13 @@ def check_options(
     params = inspect.signature(factory).parameters
     if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
         return
-    allowed = [n for n, p in params.items() if n not in set(runtime) and n != "self"
-               and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)]
+    allowed = [
+        n
+        for n, p in params.items()
+        if n not in set(runtime)
+        and n != "self"
+        and p.kind in (inspect.Parameter.POSITIONAL_OR_KEYWORD, inspect.Parameter.KEYWORD_ONLY)
+    ]
     for key in options:
         if key not in allowed:
             raise ConfigError(

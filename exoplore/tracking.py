@@ -34,10 +34,16 @@ WANDB_ID_FILE = "exoplore_run_id"  # under <run dir>/wandb/: one wandb run id pe
 
 
 class Tracker:
-    def __init__(self, logger_cfg: DictConfig | Mapping[str, Any], run_dir: str | Path,
-                 config: DictConfig | Mapping[str, Any] | None = None, run_name: str = "run",
-                 group: str | None = None, job_type: str | None = None,
-                 resume_step: int | None = None) -> None:
+    def __init__(
+        self,
+        logger_cfg: DictConfig | Mapping[str, Any],
+        run_dir: str | Path,
+        config: DictConfig | Mapping[str, Any] | None = None,
+        run_name: str = "run",
+        group: str | None = None,
+        job_type: str | None = None,
+        resume_step: int | None = None,
+    ) -> None:
         cfg = OmegaConf.create(logger_cfg) if not isinstance(logger_cfg, DictConfig) else logger_cfg
         self.backend = cfg.backend
         self.log_every = int(cfg.get("log_every", 1))
@@ -53,10 +59,17 @@ class Tracker:
 
             wb = cfg.wandb
             self._logger = WandbLogger(
-                exp_name=run_name, offline=wb.mode == "offline", save_dir=str(self.run_dir),
-                project=wb.project, entity=wb.get("entity"), group=wb.get("group") or group,
-                job_type=job_type or wb.get("job_type", "train"), tags=list(wb.get("tags", [])),
-                mode=wb.mode, log_env_packages=False, **wandb_resume_kwargs(self.run_dir, resume_step),
+                exp_name=run_name,
+                offline=wb.mode == "offline",
+                save_dir=str(self.run_dir),
+                project=wb.project,
+                entity=wb.get("entity"),
+                group=wb.get("group") or group,
+                job_type=job_type or wb.get("job_type", "train"),
+                tags=list(wb.get("tags", [])),
+                mode=wb.mode,
+                log_env_packages=False,
+                **wandb_resume_kwargs(self.run_dir, resume_step),
             )
         elif self.backend != "none":
             raise ValueError(

@@ -47,9 +47,16 @@ def _effort(td: TensorDictBase) -> torch.Tensor:
 class PointMassGaitEnv(EnvBase):
     batch_locked = True
 
-    def __init__(self, num_envs: int = 4, control_hz: int = 50, horizon_s: float = 4.0,
-                 drift_limit: float = 1.0, action_scale: float = 1.0, mcn_hidden=(32, 32),
-                 seed: int = 0) -> None:
+    def __init__(
+        self,
+        num_envs: int = 4,
+        control_hz: int = 50,
+        horizon_s: float = 4.0,
+        drift_limit: float = 1.0,
+        action_scale: float = 1.0,
+        mcn_hidden=(32, 32),
+        seed: int = 0,
+    ) -> None:
         super().__init__(batch_size=torch.Size([num_envs]))
         self.num_envs = num_envs
         self.control_hz = control_hz
@@ -77,8 +84,12 @@ class PointMassGaitEnv(EnvBase):
             observation=Unbounded((*n, OBS_DIM)),
             info=Composite(forward_velocity=Unbounded(n), target_velocity=Unbounded(n), shape=n),
             reward_terms=Composite({k: Unbounded(n) for k in ("track", "upright", "effort")}, shape=n),
-            mcn=Composite(A=Unbounded((*n, NUM_DOFS, NUM_MUSCLES)), b=Unbounded((*n, NUM_DOFS)),
-                          tau_mcn=Unbounded((*n, NUM_DOFS)), shape=n),
+            mcn=Composite(
+                A=Unbounded((*n, NUM_DOFS, NUM_MUSCLES)),
+                b=Unbounded((*n, NUM_DOFS)),
+                tau_mcn=Unbounded((*n, NUM_DOFS)),
+                shape=n,
+            ),
             shape=n,
         )
         self.action_spec = Unbounded((*n, ACT_DIM))
@@ -111,12 +122,15 @@ class PointMassGaitEnv(EnvBase):
         time_frac = self.state[:, 3] / self.horizon_steps  # lets the critic see the time left
         zeros = torch.zeros_like(v)
         terms = terms or {"track": zeros, "upright": zeros, "effort": zeros}
-        return TensorDict({
-            "observation": torch.stack([v - v_des, v_des, y, time_frac], -1),
-            "info": {"forward_velocity": v.clone(), "target_velocity": v_des.clone()},
-            "reward_terms": terms,
-            "mcn": self._tuples(v, y),
-        }, batch_size=self.batch_size)
+        return TensorDict(
+            {
+                "observation": torch.stack([v - v_des, v_des, y, time_frac], -1),
+                "info": {"forward_velocity": v.clone(), "target_velocity": v_des.clone()},
+                "reward_terms": terms,
+                "mcn": self._tuples(v, y),
+            },
+            batch_size=self.batch_size,
+        )
 
     # ------------------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDict:
@@ -127,12 +141,14 @@ class PointMassGaitEnv(EnvBase):
         if self.spread > 0:  # no draw at spread 0: a deterministic reset
             u = torch.rand(self.num_envs, generator=self.rng) * 2 - 1
             v_des = v_des + self.spread * V_HALF_RANGE * u
-        fresh = torch.stack([torch.zeros_like(v_des), torch.zeros_like(v_des), v_des,
-                             torch.zeros_like(v_des)], -1)
+        fresh = torch.stack(
+            [torch.zeros_like(v_des), torch.zeros_like(v_des), v_des, torch.zeros_like(v_des)], -1
+        )
         self.state = torch.where(mask.unsqueeze(-1), fresh, self.state)
         out = self._output()
-        out.update({k: torch.zeros(self.num_envs, 1, dtype=torch.bool)
-                    for k in ("done", "terminated", "truncated")})
+        out.update(
+            {k: torch.zeros(self.num_envs, 1, dtype=torch.bool) for k in ("done", "terminated", "truncated")}
+        )
         return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
@@ -152,14 +168,25 @@ class PointMassGaitEnv(EnvBase):
         terminated = (y.abs() > self.drift_limit) | ~torch.isfinite(v)
         truncated = (count >= self.horizon_steps) & ~terminated
         out = self._output(terms)
-        out.update({"reward": reward, "terminated": terminated.unsqueeze(-1),
-                    "truncated": truncated.unsqueeze(-1), "done": (terminated | truncated).unsqueeze(-1)})
+        out.update(
+            {
+                "reward": reward,
+                "terminated": terminated.unsqueeze(-1),
+                "truncated": truncated.unsqueeze(-1),
+                "done": (terminated | truncated).unsqueeze(-1),
+            }
+        )
         return out
 
 
 def make_stub_env(cfg, **overrides) -> PointMassGaitEnv:
     """``env_factory(cfg)`` for the trainer: sizes from ``cfg.env`` and ``cfg.mcn``."""
-    kwargs = dict(num_envs=int(cfg.env.num_envs), control_hz=int(cfg.env.control_hz),
-                  horizon_s=float(cfg.env.horizon_s), mcn_hidden=tuple(cfg.mcn.hidden), seed=int(cfg.seed))
+    kwargs = dict(
+        num_envs=int(cfg.env.num_envs),
+        control_hz=int(cfg.env.control_hz),
+        horizon_s=float(cfg.env.horizon_s),
+        mcn_hidden=tuple(cfg.mcn.hidden),
+        seed=int(cfg.seed),
+    )
     kwargs.update(overrides)
     return PointMassGaitEnv(**kwargs)

@@ -29,16 +29,32 @@ TINY = ["env.num_envs=4", "env.physics_threads=1", "rollout.duration_s=2.0", "lo
 
 def _app(script: str, overrides: list[str], run_dir: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, str(ROOT / script), *overrides, f"hydra.run.dir={run_dir}"],
-                          env=env, capture_output=True, text=True, timeout=180, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, str(ROOT / script), *overrides, f"hydra.run.dir={run_dir}"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=ROOT,
+    )
 
 
 def test_rollout_app_end_to_end(generator_path, tmp_path):
-    run = _app("rollout.py", [f"generator={generator_path}", *TINY,
-                              "samples=[{stride: 1.0, cadence: 1.0, kappa: 5, delay: 0.1},"
-                              "{stride: 0.8, cadence: 1.2}]",
-                              "video.enabled=true", "video.sample=1", "video.format=gif", "video.width=64",
-                              "video.height=48", "video.fps=10"], tmp_path)
+    run = _app(
+        "rollout.py",
+        [
+            f"generator={generator_path}",
+            *TINY,
+            "samples=[{stride: 1.0, cadence: 1.0, kappa: 5, delay: 0.1},{stride: 0.8, cadence: 1.2}]",
+            "video.enabled=true",
+            "video.sample=1",
+            "video.format=gif",
+            "video.width=64",
+            "video.height=48",
+            "video.fps=10",
+        ],
+        tmp_path,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     trajs = [load_trajectory(tmp_path / "trajectories" / f"sample_{i}") for i in range(2)]
     assert trajs[1].meta["env_params"]["cadence"] == pytest.approx(1.2)
@@ -55,12 +71,19 @@ def test_rollout_app_end_to_end(generator_path, tmp_path):
 
 
 def test_pws_app_reports_a_generator_without_valid_rollouts(generator_path, tmp_path):
-    run = _app("pws.py", [f"generator={generator_path}", *TINY, "grid.stride_ratio=[0.8,1.0]",
-                          "grid.cadence_ratio=[0.9,1.1]"], tmp_path)
+    run = _app(
+        "pws.py",
+        [f"generator={generator_path}", *TINY, "grid.stride_ratio=[0.8,1.0]", "grid.cadence_ratio=[0.9,1.1]"],
+        tmp_path,
+    )
     assert run.returncode != 0 and "none of the 4 grid rollouts is valid (4 fell" in run.stderr
     rows = list(csv.DictReader((tmp_path / "pws_points.csv").open()))
-    assert [(float(r["stride"]), float(r["cadence"])) for r in rows] == [(0.8, 0.9), (0.8, 1.1), (1.0, 0.9),
-                                                                          (1.0, 1.1)]
+    assert [(float(r["stride"]), float(r["cadence"])) for r in rows] == [
+        (0.8, 0.9),
+        (0.8, 1.1),
+        (1.0, 0.9),
+        (1.0, 1.1),
+    ]
     assert all(r["status"] == "fell" for r in rows) and not (tmp_path / "pws.json").exists()
 
 
@@ -82,8 +105,13 @@ def _bowl_rollout(v_star: float):
         for v in L * f:
             t = np.arange(0.0, 4.0, 0.02)
             power = (3.3 + 4 * (v - v_star) ** 2) * 70.0 * v  # W = J/kg/m * kg * m/s
-            traj = Trajectory(time=t, pelvis_x=v * t, metabolic_power=np.full(t.size, power),
-                              body_mass=70.0, heel_strikes=np.arange(0, t.size, 50))
+            traj = Trajectory(
+                time=t,
+                pelvis_x=v * t,
+                metabolic_power=np.full(t.size, power),
+                body_mass=70.0,
+                heel_strikes=np.arange(0, t.size, 50),
+            )
             measures.append(gait_measures(traj, CycleOptions(skip_time=0, skip_cycles=0, n_cycles=3)))
         return RolloutResult(samples=cols, trajectories=[], measures=measures, options=RolloutOptions())
 
@@ -98,8 +126,9 @@ def _compose_pws(overrides):
 
 
 def test_pws_writes_json_at_the_grid_argmin(generator_path, tmp_path):
-    cfg = _compose_pws([f"generator={generator_path}", "grid.stride_ratio=[0.8,1.0,1.2]",
-                        "grid.cadence_ratio=[0.9,1.0,1.1]"])
+    cfg = _compose_pws(
+        [f"generator={generator_path}", "grid.stride_ratio=[0.8,1.0,1.2]", "grid.cadence_ratio=[0.9,1.0,1.1]"]
+    )
     out = run_pws(cfg, tmp_path, rollout_fn=_bowl_rollout(1.2), progress=False)
     strides, cadences = np.meshgrid([0.8, 1.0, 1.2], [0.9, 1.0, 1.1], indexing="ij")
     speeds = (strides * 0.67) * (2 * cadences / 1.1)
@@ -136,19 +165,34 @@ def test_cycle_figures_of_a_valid_rollout(tmp_path):
     t = np.arange(0.0, 5.0, 0.02)
     phase = 2 * np.pi * t / 1.0
     names = ["hip_flexion_r", "knee_angle_r", "lumbar_extension"]
-    traj = Trajectory(time=t, pelvis_x=1.2 * t, metabolic_power=np.full(t.size, 300.0), body_mass=70.0,
-                      heel_strikes=np.arange(0, t.size, 50),
-                      joint_angles=np.stack([np.sin(phase + k) for k in range(3)], 1),
-                      joint_names=names, activations=np.abs(np.sin(phase))[:, None] * np.ones((1, 4)),
-                      muscle_names=["a", "b", "c", "d"])
+    traj = Trajectory(
+        time=t,
+        pelvis_x=1.2 * t,
+        metabolic_power=np.full(t.size, 300.0),
+        body_mass=70.0,
+        heel_strikes=np.arange(0, t.size, 50),
+        joint_angles=np.stack([np.sin(phase + k) for k in range(3)], 1),
+        joint_names=names,
+        activations=np.abs(np.sin(phase))[:, None] * np.ones((1, 4)),
+        muscle_names=["a", "b", "c", "d"],
+    )
     opts = RolloutOptions(skip_time=0.0, skip_cycles=0, n_cycles=3)
-    res = RolloutResult(samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())],
-                        options=opts)
+    res = RolloutResult(
+        samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())], options=opts
+    )
     files, _ = write_cycle_figures(res, 0, tmp_path)
     header = next(csv.reader((tmp_path / "kinematics_0.csv").open()))
-    assert header == ["phase", "hip_flexion_r_sim_mean", "hip_flexion_r_sim_sd", "hip_flexion_r_ref_mean",
-                      "hip_flexion_r_ref_sd", "knee_angle_r_sim_mean", "knee_angle_r_sim_sd",
-                      "knee_angle_r_ref_mean", "knee_angle_r_ref_sd"]  # right-leg joints, in degrees
+    assert header == [
+        "phase",
+        "hip_flexion_r_sim_mean",
+        "hip_flexion_r_sim_sd",
+        "hip_flexion_r_ref_mean",
+        "hip_flexion_r_ref_sd",
+        "knee_angle_r_sim_mean",
+        "knee_angle_r_sim_sd",
+        "knee_angle_r_ref_mean",
+        "knee_angle_r_ref_sd",
+    ]  # right-leg joints, in degrees
     rows = np.loadtxt(tmp_path / "kinematics_0.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(rows[:, 1], np.degrees(np.sin(2 * np.pi * rows[:, 0] / 100)), atol=0.2)
     # the human band is the reference gait itself: +28.2 deg hip flexion at right heel strike
@@ -165,12 +209,21 @@ def test_validation_against_the_human_reference(tmp_path):
     pose = ReferenceGait(names).pose(t / cycle)
     offset = np.radians(5.0)
     pose[:, 1] += offset
-    traj = Trajectory(time=t, pelvis_x=1.22 * t, metabolic_power=np.full(t.size, 300.0), body_mass=70.0,
-                      heel_strikes=np.round(np.arange(4) * cycle / dt).astype(int), joint_angles=pose,
-                      joint_names=names, activations=np.full((t.size, 2), 0.1), muscle_names=["a", "b"])
+    traj = Trajectory(
+        time=t,
+        pelvis_x=1.22 * t,
+        metabolic_power=np.full(t.size, 300.0),
+        body_mass=70.0,
+        heel_strikes=np.round(np.arange(4) * cycle / dt).astype(int),
+        joint_angles=pose,
+        joint_names=names,
+        activations=np.full((t.size, 2), 0.1),
+        muscle_names=["a", "b"],
+    )
     opts = RolloutOptions(skip_time=0.0, skip_cycles=0, n_cycles=3)
-    res = RolloutResult(samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())],
-                        options=opts)
+    res = RolloutResult(
+        samples={}, trajectories=[traj], measures=[gait_measures(traj, opts.cycle_options())], options=opts
+    )
     files, rows = write_cycle_figures(res, 0, tmp_path)
     by_joint = {r["joint"]: r for r in rows}
     assert list(by_joint) == names
@@ -192,13 +245,18 @@ def test_groups_from_app_replace_the_generators_measuring_groups(generator_path)
 
     generator = load_checked_generator(generator_path)
     stored = OmegaConf.create(generator.meta["config"])
-    cfg = _compose_pws([f"generator={generator_path}", "groups_from_app=[mee]", "mee=umberger2010",
-                        "env.num_envs=3"])
+    cfg = _compose_pws(
+        [f"generator={generator_path}", "groups_from_app=[mee]", "mee=umberger2010", "env.num_envs=3"]
+    )
     sim = simulation_config(cfg, generator)
     assert sim.mee.name == "umberger2010" and stored.mee.name == "alpha_beta"
     assert sim.env.horizon_s == stored.env.horizon_s and sim.env.num_envs == 3  # the rest as trained
-    assert simulation_config(_compose_pws([f"generator={generator_path}", "mee=umberger2010"]),
-                             generator).mee.name == "alpha_beta"  # without it: the generator's own
+    assert (
+        simulation_config(
+            _compose_pws([f"generator={generator_path}", "mee=umberger2010"]), generator
+        ).mee.name
+        == "alpha_beta"
+    )  # without it: the generator's own
     bad = _compose_pws([f"generator={generator_path}", "groups_from_app=[env]"])
     refused = r"groups_from_app=\['env'\] is not allowed; allowed: a list of mee, reward"
     with pytest.raises(ValueError, match=refused):

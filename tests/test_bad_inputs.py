@@ -34,11 +34,20 @@ GROUPS = (("rollout", "sample", "pws", "report"), ("train", "study", "optimize")
 SMALL = {
     "train": ["experiment=smoke", "env.physics_threads=1", "logger=none"],
     "rollout": ["env.physics_threads=1", "rollout.duration_s=0.5", "figures=false", "video.enabled=false"],
-    "pws": ["env.physics_threads=1", "rollout.duration_s=0.5", "figures=false", "grid.stride_ratio=[1.0]",
-            "grid.cadence_ratio=[1.0]"],
+    "pws": [
+        "env.physics_threads=1",
+        "rollout.duration_s=0.5",
+        "figures=false",
+        "grid.stride_ratio=[1.0]",
+        "grid.cadence_ratio=[1.0]",
+    ],
     "sample": ["n_samples=4", "env.physics_threads=1", "rollout.duration_s=0.5", "progress=false"],
-    "optimize": ["surrogate.epochs=1", "optimizer.n_starts=1", "figure.lambda_grads=[]",
-                 "dataset.synthetic.n_samples=200"],
+    "optimize": [
+        "surrogate.epochs=1",
+        "optimizer.n_starts=1",
+        "figure.lambda_grads=[]",
+        "dataset.synthetic.n_samples=200",
+    ],
     "study": ["surrogate.epochs=1", "optimizer.n_starts=1"],
     "report": ["figures=false"],
 }
@@ -77,8 +86,12 @@ CASES = [
     ("rollout", [G, "cadence=0.5"], "cadence=0.5", 1),
     ("rollout", [G, "severity=0.5"], "severity=0.5", 1),
     ("rollout", [G, "samples=[{stride: 1.0}]"], "cadence", 1),
-    ("rollout", [G, "samples=[{stride: 1.0, cadence: 1.0}, {stride: 1.0, cadence: 1.0, kappa: 50}]"],
-     "samples[1].kappa=50", 1),
+    (
+        "rollout",
+        [G, "samples=[{stride: 1.0, cadence: 1.0}, {stride: 1.0, cadence: 1.0, kappa: 50}]"],
+        "samples[1].kappa=50",
+        1,
+    ),
     ("rollout", [G, "video.enabled=true", "video.sample=3"], "video.sample=3", 1),
     ("rollout", [G, "kappa=abc"], "kappa=abc", 2),
     ("rollout", [G, "rollout.n_cycles=0"], "rollout.n_cycles=0", 1),
@@ -170,8 +183,16 @@ def _nan_dataset(path: Path, n: int, bounds: dict | None = None) -> str:
     writer = CoTShardWriter(path, DatasetSpec(n, bounds) if bounds else DatasetSpec(n))
     index = np.arange(n)
     cols = {**writer.inputs(index), "cot": np.full(n, np.nan)}
-    write_status(path, index, {"reason": np.array(["fall"] * n), "measured_speed": np.full(n, np.nan),
-                               "n_cycles": np.zeros(n, dtype=np.int64), "cot_cv": np.full(n, np.nan)})
+    write_status(
+        path,
+        index,
+        {
+            "reason": np.array(["fall"] * n),
+            "measured_speed": np.full(n, np.nan),
+            "n_cycles": np.zeros(n, dtype=np.int64),
+            "cot_cv": np.full(n, np.nan),
+        },
+    )
     writer.write(index, cols)
     return str(path)
 
@@ -183,12 +204,23 @@ def files(generator_path, tmp_path_factory) -> dict[str, str]:
     torch.save({"weights": torch.zeros(2)}, root / "other.pt")
     (root / "empty").mkdir()
     (root / "plain_file").write_text("a file, not a directory")
-    severity = {"stride_ratio": [0.2, 1.4], "cadence_ratio": [0.7, 1.4], "kappa": [0.0, 21.0],
-                "delay": [0.0, 0.5], "severity": [0.55, 1.0]}
-    return {"gen": str(generator_path), "garbage": str(root / "garbage.pt"), "other": str(root / "other.pt"),
-            "empty": str(root / "empty"), "file": str(root / "plain_file"),
-            "nan": _nan_dataset(root / "nan", 120), "nan_sev": _nan_dataset(root / "nan_sev", 40, severity),
-            "root": str(root)}
+    severity = {
+        "stride_ratio": [0.2, 1.4],
+        "cadence_ratio": [0.7, 1.4],
+        "kappa": [0.0, 21.0],
+        "delay": [0.0, 0.5],
+        "severity": [0.55, 1.0],
+    }
+    return {
+        "gen": str(generator_path),
+        "garbage": str(root / "garbage.pt"),
+        "other": str(root / "other.pt"),
+        "empty": str(root / "empty"),
+        "file": str(root / "plain_file"),
+        "nan": _nan_dataset(root / "nan", 120),
+        "nan_sev": _nan_dataset(root / "nan_sev", 40, severity),
+        "root": str(root),
+    }
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -199,15 +231,27 @@ def _env(**extra: str) -> dict[str, str]:
 def _run_app_cases(name: str, cases: list[tuple[str, list[str]]], work: Path) -> list[dict]:
     spec, out = work / f"{name}_cases.json", work / f"{name}_results.json"
     spec.write_text(json.dumps([[str(ROOT / f"{app}.py"), argv] for app, argv in cases]))
-    run = subprocess.run([sys.executable, str(DRIVER), str(spec), str(out)], cwd=work, env=_env(),
-                         capture_output=True, text=True, timeout=400)
+    run = subprocess.run(
+        [sys.executable, str(DRIVER), str(spec), str(out)],
+        cwd=work,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
     assert run.returncode == 0 and out.is_file(), run.stderr[-3000:]
     return json.loads(out.read_text())
 
 
 def _run_solo(argv: list[str], app: str, work: Path, **env: str) -> dict:
-    run = subprocess.run([sys.executable, str(ROOT / f"{app}.py"), *argv], cwd=work, env=_env(**env),
-                         capture_output=True, text=True, timeout=240)
+    run = subprocess.run(
+        [sys.executable, str(ROOT / f"{app}.py"), *argv],
+        cwd=work,
+        env=_env(**env),
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
     return {"code": run.returncode, "stdout": run.stdout, "stderr": run.stderr}
 
 
@@ -315,11 +359,21 @@ def test_allowed_extrapolation_is_a_warning_in_the_manifest(files, tmp_path):
     from exoplore.apps.sample import check_sampling
     from exoplore.optimize.dataset import CoTShardWriter, read_manifest
 
-    cfg = _compose("sample", [f"generator={files['gen']}", "n_samples=4", "bounds.kappa=[0,30]",
-                              "allow_extrapolation=true", f"dataset_dir={tmp_path / 'ds'}"])
+    cfg = _compose(
+        "sample",
+        [
+            f"generator={files['gen']}",
+            "n_samples=4",
+            "bounds.kappa=[0,30]",
+            "allow_extrapolation=true",
+            f"dataset_dir={tmp_path / 'ds'}",
+        ],
+    )
     plan = check_sampling(cfg, tmp_path)
-    assert plan.spec.warnings == ["bounds.kappa=[0.0, 30.0] is outside the generator's training range "
-                                  "[0, 21] N m (its exo.gain_nm): extrapolating (allow_extrapolation=true)"]
+    assert plan.spec.warnings == [
+        "bounds.kappa=[0.0, 30.0] is outside the generator's training range "
+        "[0, 21] N m (its exo.gain_nm): extrapolating (allow_extrapolation=true)"
+    ]
     CoTShardWriter(plan.dataset_dir, plan.spec)
     assert read_manifest(plan.dataset_dir).warnings == plan.spec.warnings
     assert check_sampling(cfg, tmp_path).spec.design_json() == read_manifest(plan.dataset_dir).design_json()

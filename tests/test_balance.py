@@ -8,8 +8,15 @@ import pytest
 from exoplore.config import ConfigError
 from exoplore.sim.balance import BalanceFeedback, BalanceGains, make_balance
 
-NAMES = ("hip_flexion_r", "hip_adduction_r", "ankle_angle_r", "hip_flexion_l", "hip_adduction_l",
-         "ankle_angle_l", "lumbar_extension")
+NAMES = (
+    "hip_flexion_r",
+    "hip_adduction_r",
+    "ankle_angle_r",
+    "hip_flexion_l",
+    "hip_adduction_l",
+    "ankle_angle_l",
+    "lumbar_extension",
+)
 
 
 def test_offsets_equal_the_hand_computation():
@@ -36,8 +43,14 @@ def test_offsets_equal_the_hand_computation():
 
 def test_offsets_are_clipped_and_configs_checked():
     fb = BalanceFeedback(NAMES, BalanceGains(c_v=10.0, max_offset=0.2, world_thigh=False), half_width=0.1)
-    out = fb.offsets(np.array([0.7]), np.zeros((1, 3)), np.array([[5.0, 0.0, 0.0]]), np.zeros((1, 2, 3)),
-                     np.eye(3)[None], np.array([1.0]))
+    out = fb.offsets(
+        np.array([0.7]),
+        np.zeros((1, 3)),
+        np.array([[5.0, 0.0, 0.0]]),
+        np.zeros((1, 2, 3)),
+        np.eye(3)[None],
+        np.array([1.0]),
+    )
     assert out[0, 0] == pytest.approx(0.2) and out[0, 2] == pytest.approx(-0.2)
     assert make_balance("none") is None and make_balance({"name": "none"}) is None
     assert make_balance({"name": "simbicon", "c_v": 0.1}).c_v == 0.1

@@ -183,8 +183,11 @@ def test_kill_9_during_training_then_resume(tmp_path):
     read_checkpoint(ckpt_dir / f"ckpt_{step}.pt")  # valid: raises if not
 
     total = step + 2
-    subprocess.run([sys.executable, str(script), str(ckpt_dir), str(progress), str(total), str(size)],
-                   check=True, timeout=120)
+    subprocess.run(
+        [sys.executable, str(script), str(ckpt_dir), str(progress), str(total), str(size)],
+        check=True,
+        timeout=120,
+    )
     state, final = load_latest(ckpt_dir)
     assert final == total and state["iteration"] == total
     # resumed with restored RNG: identical to never having been interrupted

@@ -29,9 +29,7 @@ def options(group):
     return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
 
 
-@pytest.mark.parametrize(
-    "group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda x: str(x)
-)
+@pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(g)], ids=lambda x: str(x))
 def test_every_option_composes_and_validates(compose, group, option):
     load_components()
     cfg = compose([f"{group}={option}"])
@@ -62,18 +60,38 @@ def test_added_unknown_key_is_refused_by_validate(compose):
 def test_wrong_type_names_key_and_value(compose):
     with pytest.raises(Exception) as err:
         compose(["env.num_envs=abc"])
-    assert re.search(r"Value 'abc' of type 'str' could not be converted to Integer\s+full_key: env.num_envs",
-                     error_chain(err.value))
+    assert re.search(
+        r"Value 'abc' of type 'str' could not be converted to Integer\s+full_key: env.num_envs",
+        error_chain(err.value),
+    )
 
 
-@pytest.mark.parametrize("override,message", [
-    ("exo.delay_s=[0.0,0.7]", r"exo.delay_s=\[0.0, 0.7\] is not allowed; allowed: values in \[0.0, 0.5\]"),
-    ("exo.gain_nm=[-1.0,21.0]", r"exo.gain_nm=\[-1.0, 21.0\] is not allowed; allowed: values in \[0.0, 100"),
-    ("exo.gain_nm=[21.0,0.0]", r"exo.gain_nm=\[21.0, 0.0\] is not allowed; allowed: a \[low, high\] pair"),
-    ("ppo.lr=-0.1", r"ppo.lr=-0.1 is not allowed; allowed: > 0"),
-    ("env.control_hz=33", r"env.control_hz=33 is not allowed; allowed: a positive divisor of env.sim_hz=500"),
-    ("logger.backend=tensorboard", r"logger.backend='tensorboard' is not allowed; allowed: 'csv', 'wandb'"),
-])
+@pytest.mark.parametrize(
+    "override,message",
+    [
+        (
+            "exo.delay_s=[0.0,0.7]",
+            r"exo.delay_s=\[0.0, 0.7\] is not allowed; allowed: values in \[0.0, 0.5\]",
+        ),
+        (
+            "exo.gain_nm=[-1.0,21.0]",
+            r"exo.gain_nm=\[-1.0, 21.0\] is not allowed; allowed: values in \[0.0, 100",
+        ),
+        (
+            "exo.gain_nm=[21.0,0.0]",
+            r"exo.gain_nm=\[21.0, 0.0\] is not allowed; allowed: a \[low, high\] pair",
+        ),
+        ("ppo.lr=-0.1", r"ppo.lr=-0.1 is not allowed; allowed: > 0"),
+        (
+            "env.control_hz=33",
+            r"env.control_hz=33 is not allowed; allowed: a positive divisor of env.sim_hz=500",
+        ),
+        (
+            "logger.backend=tensorboard",
+            r"logger.backend='tensorboard' is not allowed; allowed: 'csv', 'wandb'",
+        ),
+    ],
+)
 def test_out_of_range_fails_before_work(compose, override, message):
     cfg = compose([override])
     with pytest.raises(ConfigError, match=message):

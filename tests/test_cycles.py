@@ -40,8 +40,10 @@ def walk(duration=30.0, dt=0.01, hs_times=None, fell=False, fall_time=None, use_
     hs = np.searchsorted(t, hs_times - 1e-9)
     phase = 2 * np.pi * (t - T0) / PERIOD
     kw = dict(
-        time=t, pelvis_x=SPEED * t + 0.02 * np.sin(2 * phase),
-        metabolic_power=POWER + 100.0 * np.sin(phase), body_mass=MASS,
+        time=t,
+        pelvis_x=SPEED * t + 0.02 * np.sin(2 * phase),
+        metabolic_power=POWER + 100.0 * np.sin(phase),
+        body_mass=MASS,
         joint_angles=np.stack([0.4 * np.sin(phase), 0.1 * np.cos(phase)], axis=1),
         joint_names=["hip_r", "knee_r"],
         activations=np.stack([0.5 + 0.5 * np.sin(phase)] * 3, axis=1) * [[1.0, 0.5, 0.2]],
@@ -49,12 +51,14 @@ def walk(duration=30.0, dt=0.01, hs_times=None, fell=False, fall_time=None, use_
         grf=np.broadcast_to(np.array([0.0, 0.0, MASS * GRAVITY])[None, :, None], (len(t), 3, 2)).copy(),
         exo_moment=np.stack([5.0 * np.sin(phase), -5.0 * np.sin(phase)], axis=1),
         exo_power=np.stack([10.0 * np.sin(phase) + 3.0] * 2, axis=1),
-        fell=fell, fall_time=fall_time, meta={"L": 0.65, "f": 2.0, "kappa": 8.0},
+        fell=fell,
+        fall_time=fall_time,
+        meta={"L": 0.65, "f": 2.0, "kappa": 8.0},
     )
     if use_contact:
         stance = np.zeros(len(t), dtype=bool)
         for h in hs:
-            stance[h:h + int(0.6 * PERIOD / dt)] = True
+            stance[h : h + int(0.6 * PERIOD / dt)] = True
             stance[h + 3] = False  # contact chatter just after the strike
         kw["right_contact"] = stance
     else:
@@ -190,8 +194,9 @@ def test_cycle_profiles_resample_on_101_points():
     expected = np.interp(t_q, traj.time, traj.joint_angles[:, 0])
     np.testing.assert_allclose(prof.curves["joint_angles"][0, :, 0], expected, atol=1e-12)
     # exact for linear segments: the sample-point values themselves
-    np.testing.assert_allclose(prof.curves["joint_angles"][3, ::2, 0], 0.4 * np.sin(2 * np.pi * p[::2]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        prof.curves["joint_angles"][3, ::2, 0], 0.4 * np.sin(2 * np.pi * p[::2]), atol=1e-12
+    )
     np.testing.assert_allclose(prof.curves["grf"][..., 2, :], 1.0)  # vertical GRF = 1 body weight
     np.testing.assert_allclose(prof.sd("exo_moment"), 0.0, atol=1e-12)
     flat = prof.flat()
@@ -215,11 +220,19 @@ def test_options_and_trajectory_validation():
     with pytest.raises(TrajectoryFormatError, match="right_contact or heel_strikes"):
         Trajectory(time=t, pelvis_x=t, metabolic_power=t, body_mass=70)
     with pytest.raises(TrajectoryFormatError, match="1 joint_names for 2 joint columns"):
-        Trajectory(time=t, pelvis_x=t, metabolic_power=t, body_mass=70, heel_strikes=[1],
-                   joint_angles=np.zeros((10, 2)), joint_names=["a"])
+        Trajectory(
+            time=t,
+            pelvis_x=t,
+            metabolic_power=t,
+            body_mass=70,
+            heel_strikes=[1],
+            joint_angles=np.zeros((10, 2)),
+            joint_names=["a"],
+        )
     with pytest.raises(TrajectoryFormatError, match=r"grf must have shape \[T, 3, 2\]"):
-        Trajectory(time=t, pelvis_x=t, metabolic_power=t, body_mass=70, heel_strikes=[1],
-                   grf=np.zeros((10, 3)))
+        Trajectory(
+            time=t, pelvis_x=t, metabolic_power=t, body_mass=70, heel_strikes=[1], grf=np.zeros((10, 3))
+        )
     with pytest.raises(TrajectoryFormatError, match="non-finite"):
         Trajectory(time=t, pelvis_x=t * np.nan, metabolic_power=t, body_mass=70, heel_strikes=[1])
 
@@ -231,8 +244,17 @@ def test_trajectory_roundtrip(tmp_path):
     header = json.loads(js.read_text())
     assert header["format"] == "exoplore.trajectory" and header["arrays"]["grf"]["shape"] == [3001, 3, 2]
     back = load_trajectory(tmp_path / "run0.npz")
-    for name in ("time", "pelvis_x", "metabolic_power", "right_contact", "joint_angles", "activations", "grf",
-                 "exo_moment", "exo_power"):
+    for name in (
+        "time",
+        "pelvis_x",
+        "metabolic_power",
+        "right_contact",
+        "joint_angles",
+        "activations",
+        "grf",
+        "exo_moment",
+        "exo_power",
+    ):
         np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
     assert back.heel_strikes is None and back.right_contact.dtype == bool
     assert back.joint_names == traj.joint_names and back.muscle_names == traj.muscle_names
@@ -258,7 +280,7 @@ def test_corrupted_and_mismatched_files_are_detected(tmp_path):
     # damaged bytes in the zip
     save_trajectory(walk(), tmp_path / "e")
     raw = bytearray((tmp_path / "e.npz").read_bytes())
-    raw[len(raw) // 2: len(raw) // 2 + 64] = b"\x00" * 64
+    raw[len(raw) // 2 : len(raw) // 2 + 64] = b"\x00" * 64
     (tmp_path / "e.npz").write_bytes(bytes(raw))
     with pytest.raises(TrajectoryFormatError, match="e.npz"):
         load_trajectory(tmp_path / "e")

@@ -219,6 +219,6 @@ def test_control_step_fast_paths_match_the_reference_computations(env4, monkeypa
         td = env4.step_mdp(env4.step(td.set("action", 0.1 * torch.ones(4, 26))))
     assert len(pd_err) == len(a_err) == 3 * sim.substeps
     assert max(pd_err) < 1e-10 and max(a_err) == 0.0
-    last = refs[-sim.substeps:]
+    last = refs[-sim.substeps :]
     for i in range(4):
         assert any(np.array_equal(outs[-1]["A"][i], ref[i]) for ref in last)

@@ -148,7 +148,7 @@ def test_sign_delay_makes_the_spring_assist():
         ctrl = make(1, kappa, delay)
         _, power = drive(ctrl, angles[:, None, :], vel[:, None, :])
         samples = power[::5, 0]  # at the 100 Hz update instants
-        last_cycle = samples[-int(round(period * EXO_HZ)):]  # an integer number of samples
+        last_cycle = samples[-int(round(period * EXO_HZ)) :]  # an integer number of samples
         gain, phase = ema_response(omega)
         phi = -phase + omega * int(delay * EXO_HZ + 1e-9) * T
         expected = 2 * kappa * j1(amp * gain) * amp * omega * np.sin(phi)

@@ -35,8 +35,14 @@ def check_files(files):
 def test_speed_measures(tmp_path):
     rng = np.random.default_rng(1)
     v = rng.uniform(0.6, 1.8, 30)
-    cond = {"sim": {"speed": v, "cot_per_kg": 2.0 / v + 1.3 * v, "step_length": 0.5 * v ** 0.5,
-                    "cadence_hz": v / (0.5 * v ** 0.5)}}
+    cond = {
+        "sim": {
+            "speed": v,
+            "cot_per_kg": 2.0 / v + 1.3 * v,
+            "step_length": 0.5 * v**0.5,
+            "cadence_hz": v / (0.5 * v**0.5),
+        }
+    }
     rows = check_files(plot_speed_measures(cond, tmp_path / "speed.png"))
     assert rows[0] == ["series", "variable", "speed", "value"]
     sim_rows = [r for r in rows[1:] if r[0] == "sim"]
@@ -49,14 +55,28 @@ def test_speed_measures(tmp_path):
 
 def test_cycle_curves_with_reference(tmp_path):
     rng = np.random.default_rng(2)
-    sim = {"hip_flexion": 0.4 * np.sin(2 * np.pi * PHASE)[None] + 0.02 * rng.normal(size=(10, 101)),
-           "knee_flexion": 0.6 * np.sin(np.pi * PHASE)[None] ** 2 + 0.02 * rng.normal(size=(10, 101))}
-    ref = CycleReference(phase=PHASE * 100, mean={"hip_flexion": 0.45 * np.sin(2 * np.pi * PHASE + 0.1)},
-                         sd={"hip_flexion": np.full(101, 0.05)}, n_cycles=1, source="test")
+    sim = {
+        "hip_flexion": 0.4 * np.sin(2 * np.pi * PHASE)[None] + 0.02 * rng.normal(size=(10, 101)),
+        "knee_flexion": 0.6 * np.sin(np.pi * PHASE)[None] ** 2 + 0.02 * rng.normal(size=(10, 101)),
+    }
+    ref = CycleReference(
+        phase=PHASE * 100,
+        mean={"hip_flexion": 0.45 * np.sin(2 * np.pi * PHASE + 0.1)},
+        sd={"hip_flexion": np.full(101, 0.05)},
+        n_cycles=1,
+        source="test",
+    )
     files = plot_cycle_curves(sim, tmp_path / "kin.png", reference=ref, scale=180 / np.pi, ylabel="deg")
     rows = check_files(files)
-    assert rows[0] == ["phase", "hip_flexion_sim_mean", "hip_flexion_sim_sd", "hip_flexion_ref_mean",
-                       "hip_flexion_ref_sd", "knee_flexion_sim_mean", "knee_flexion_sim_sd"]
+    assert rows[0] == [
+        "phase",
+        "hip_flexion_sim_mean",
+        "hip_flexion_sim_sd",
+        "hip_flexion_ref_mean",
+        "hip_flexion_ref_sd",
+        "knee_flexion_sim_mean",
+        "knee_flexion_sim_sd",
+    ]
     assert len(rows) == 102
     hip = np.array([float(r[1]) for r in rows[1:]])
     np.testing.assert_allclose(hip, 180 / np.pi * sim["hip_flexion"].mean(axis=0))
@@ -78,9 +98,15 @@ def test_activation_heatmap(tmp_path):
 def test_hei_vs_speed(tmp_path):
     v = np.array([0.56, 0.83, 1.11, 1.39])
     w = v[::-1]  # unsorted input
-    conds = {name: {"speed": w, "rms_moment": s * w, "mean_assist_power": s * w * (2 - w),
-                    "mean_resist_power": -s * (w - 1) ** 2}
-             for name, s in (("r_HEI", 1.0), ("r_assist", 0.8), ("no r_HEI", 0.6))}
+    conds = {
+        name: {
+            "speed": w,
+            "rms_moment": s * w,
+            "mean_assist_power": s * w * (2 - w),
+            "mean_resist_power": -s * (w - 1) ** 2,
+        }
+        for name, s in (("r_HEI", 1.0), ("r_assist", 0.8), ("no r_HEI", 0.6))
+    }
     ref = SpeedReference(speed=v, values={"rms_moment": 1.1 * v}, source="human test")
     rows = check_files(plot_hei_vs_speed(conds, tmp_path / "hei.png", reference=ref))
     assert rows[0] == ["condition", "speed", "rms_moment", "mean_assist_power", "mean_resist_power"]
@@ -90,14 +116,21 @@ def test_hei_vs_speed(tmp_path):
 
 
 def test_pws_figures(tmp_path):
-    res = {"alpha=1.5": eval_pws_grid(lambda L, f: 3.3 + 2 * (L * f - 1.3) ** 2, np.linspace(0.4, 0.9, 6),
-                                      np.linspace(1.5, 2.5, 6)),
-           "alpha=1.0": eval_pws_grid(lambda L, f: 3.0 + 2 * (L * f - 1.6) ** 2, np.linspace(0.4, 0.9, 6),
-                                      np.linspace(1.5, 2.5, 6))}
+    res = {
+        "alpha=1.5": eval_pws_grid(
+            lambda L, f: 3.3 + 2 * (L * f - 1.3) ** 2, np.linspace(0.4, 0.9, 6), np.linspace(1.5, 2.5, 6)
+        ),
+        "alpha=1.0": eval_pws_grid(
+            lambda L, f: 3.0 + 2 * (L * f - 1.6) ** 2, np.linspace(0.4, 0.9, 6), np.linspace(1.5, 2.5, 6)
+        ),
+    }
     rows = check_files(plot_pws_curves(res, tmp_path / "pws_curves.png"))
     pws_rows = {r[0]: float(r[2]) for r in rows[1:] if r[1] == "pws"}
     assert pws_rows["alpha=1.5"] == pytest.approx(res["alpha=1.5"].pws)
-    pairs = [{"alpha": a, "beta": b, "n_runs": 2, "pws_mean": 1.9 - 0.4 * a + 0.02 * b, "pws_sd": 0.03}
-             for a in (1.0, 1.5, 2.0) for b in (1.0, 2.0)]
+    pairs = [
+        {"alpha": a, "beta": b, "n_runs": 2, "pws_mean": 1.9 - 0.4 * a + 0.02 * b, "pws_sd": 0.03}
+        for a in (1.0, 1.5, 2.0)
+        for b in (1.0, 2.0)
+    ]
     rows = check_files(plot_pws_selection(pairs, tmp_path / "sel.png", selected=(1.5, 1.0)))
     assert rows[0] == ["alpha", "beta", "n_runs", "pws_mean", "pws_sd"] and len(rows) == 7

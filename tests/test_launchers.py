@@ -329,8 +329,16 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     lines = dry_run("results", *flags, out=tmp_path)
     commands = [c for c in lines if c[0] == "python"]
     stages = {overrides_of(c)["hydra.run.dir"].rsplit("/", 1)[1]: c for c in commands}
-    assert list(stages) == ["pws", "pws_paper", "pws_fit", "validate", "exo_check", "sample", "optimize",
-                            "optimize_free"]
+    assert list(stages) == [
+        "pws",
+        "pws_paper",
+        "pws_fit",
+        "validate",
+        "exo_check",
+        "sample",
+        "optimize",
+        "optimize_free",
+    ]
     for cmd in commands:
         assert "-m" not in cmd
         cfg = compose_job(cmd[1], cmd[2:])

@@ -61,8 +61,9 @@ def test_imr_batched_over_leading_dims_and_overlapping_groups():
     torch.testing.assert_close(imr(a), hand)
 
 
-@pytest.mark.parametrize("groups, match",
-                         [([[0, 0]], "no repeats"), ([[]], "non-empty"), ([[0, 5]], r"\[0, 4\]")])
+@pytest.mark.parametrize(
+    "groups, match", [([[0, 0]], "no repeats"), ([[]], "non-empty"), ([[0, 5]], r"\[0, 4\]")]
+)
 def test_imr_rejects_bad_groups(groups, match):
     with pytest.raises(ValueError, match=match):
         IntramuscularRegularizer(groups, num_muscles=5)
@@ -72,13 +73,16 @@ def test_imr_rejects_bad_groups(groups, match):
 
 
 def test_loss_equals_hand_computation_on_tiny_batch():
-    A = torch.tensor([[[100.0, -50.0, 0.0], [0.0, 80.0, 120.0]],
-                      [[90.0, -40.0, 10.0], [5.0, 70.0, 100.0]]], dtype=torch.float64)
+    A = torch.tensor(
+        [[[100.0, -50.0, 0.0], [0.0, 80.0, 120.0]], [[90.0, -40.0, 10.0], [5.0, 70.0, 100.0]]],
+        dtype=torch.float64,
+    )
     b = torch.tensor([[1.0, -2.0], [0.5, 0.0]], dtype=torch.float64)
     tau = torch.tensor([[30.0, 60.0], [-10.0, 20.0]], dtype=torch.float64)
     a = torch.tensor([[0.2, 0.5, 0.1], [0.4, 0.1, 0.35]], dtype=torch.float64)
-    loss = MCNLoss([[0, 1, 2]], num_muscles=3, w_reg=0.01, w_imr=0.1, imr_threshold=0.1,
-                   torque_error_scale=0.01)
+    loss = MCNLoss(
+        [[0, 1, 2]], num_muscles=3, w_reg=0.01, w_imr=0.1, imr_threshold=0.1, torque_error_scale=0.01
+    )
     terms = loss(a, A, b, tau)
 
     reg = act = imr = sq_res = sq_tau = 0.0
@@ -110,8 +114,17 @@ def test_forward_gathers_related_columns_scales_and_bounds_output():
     related = torch.tensor([[0, 2], [1, -1], [3, 0]])
     mcn = MuscleCoordinationNetwork(related, D, hidden=[16, 16], input_scale=0.5)
     A = torch.randn(2, 5, D, M)
-    hand = torch.stack([A[..., 0, 0], A[..., 2, 0], A[..., 1, 1], torch.zeros_like(A[..., 0, 0]),
-                        A[..., 3, 2], A[..., 0, 2]], dim=-1)
+    hand = torch.stack(
+        [
+            A[..., 0, 0],
+            A[..., 2, 0],
+            A[..., 1, 1],
+            torch.zeros_like(A[..., 0, 0]),
+            A[..., 3, 2],
+            A[..., 0, 2],
+        ],
+        dim=-1,
+    )
     torch.testing.assert_close(mcn.reduced_moment_matrix(A) * mcn.gather_mask, hand)
 
     tau = torch.randn(2, 5, D)
@@ -129,8 +142,10 @@ def test_forward_gathers_related_columns_scales_and_bounds_output():
     torch.testing.assert_close(exported(A[1], tau[1]), a[1])
 
 
-@pytest.mark.parametrize("related, match", [(torch.tensor([[0, 4]]), r"\[0, 3\]"),
-                                            (torch.tensor([[0, -2]]), "-1"), (torch.tensor([[0.0]]), "long")])
+@pytest.mark.parametrize(
+    "related, match",
+    [(torch.tensor([[0, 4]]), r"\[0, 3\]"), (torch.tensor([[0, -2]]), "-1"), (torch.tensor([[0.0]]), "long")],
+)
 def test_mcn_rejects_bad_related_table(related, match):
     with pytest.raises(ValueError, match=match):
         MuscleCoordinationNetwork(related, num_dofs=4)
@@ -191,8 +206,9 @@ def test_trainer_metrics_steps_and_input_errors():
     keys = ("loss", "loss_regression", "loss_activation", "loss_imr", "relative_torque_error", "grad_norm")
     for key in keys:
         assert math.isfinite(metrics[key]), key
-    assert metrics["loss"] == pytest.approx(metrics["loss_regression"] + 0.01 * metrics["loss_activation"]
-                                            + 0.1 * metrics["loss_imr"], rel=1e-5)
+    assert metrics["loss"] == pytest.approx(
+        metrics["loss_regression"] + 0.01 * metrics["loss_activation"] + 0.1 * metrics["loss_imr"], rel=1e-5
+    )
     assert trainer.update(tuples)["num_steps"] == 2 * math.ceil(200 / 64)  # reused buffer, same passes
     assert trainer.update(tuples[:130])["num_steps"] == 2 * math.ceil(130 / 64)  # new size, new buffer
     with pytest.raises(KeyError, match="tau_mcn"):
@@ -217,8 +233,9 @@ def test_trainer_state_dict_roundtrip_continues_identically():
 
 def _train_and_check(num_dofs, num_muscles, num_tuples, lr, epochs, fine_epochs):
     """Train on a fixed tuple set (paper loss weights, test lr), then 1/10 lr; held-out error."""
-    trainer, arm, force, gen = _trainer(num_dofs, num_muscles, seed=0, lr=lr, epochs=epochs,
-                                        minibatch_size=256)
+    trainer, arm, force, gen = _trainer(
+        num_dofs, num_muscles, seed=0, lr=lr, epochs=epochs, minibatch_size=256
+    )
     train, held_out = make_tuples(num_tuples, arm, force, gen), make_tuples(2048, arm, force, gen)
     before = trainer.evaluate(held_out)["relative_torque_error"]
     start = time.perf_counter()
@@ -228,8 +245,10 @@ def _train_and_check(num_dofs, num_muscles, num_tuples, lr, epochs, fine_epochs)
     trainer.cfg.epochs = fine_epochs
     trainer.update(train)
     after = trainer.evaluate(held_out)["relative_torque_error"]
-    print(f"D={num_dofs} M={num_muscles}: held-out relative torque error {before:.3f} -> {after:.4f} "
-          f"in {time.perf_counter() - start:.1f} s")
+    print(
+        f"D={num_dofs} M={num_muscles}: held-out relative torque error {before:.3f} -> {after:.4f} "
+        f"in {time.perf_counter() - start:.1f} s"
+    )
     return before, after
 
 

@@ -70,10 +70,23 @@ def test_force_length_matches_mujoco(myolegs):
 
 
 # Two muscles: (0) shortening at l = 0.8 L0; (1) lengthening at l = 1.2 L0.
-TWO = dict(f_max=[1000.0, 2000.0], l0=[0.1, 0.05], mass=[0.5, 0.4], slow_twitch=[0.5, 0.7],
-           vmax=[10.0, 10.0], fl_lmin=[0.5, 0.5], fl_lmax=[1.6, 1.6])
-TWO_STATE = dict(activation=[[0.6, 0.3]], excitation=[[0.6, 0.5]], fiber_length=[[0.08, 0.06]],
-                 fiber_velocity=[[-0.2, 0.1]], active_force=[[300.0, 500.0]], passive_force=[[0.0, 50.0]])
+TWO = dict(
+    f_max=[1000.0, 2000.0],
+    l0=[0.1, 0.05],
+    mass=[0.5, 0.4],
+    slow_twitch=[0.5, 0.7],
+    vmax=[10.0, 10.0],
+    fl_lmin=[0.5, 0.5],
+    fl_lmax=[1.6, 1.6],
+)
+TWO_STATE = dict(
+    activation=[[0.6, 0.3]],
+    excitation=[[0.6, 0.5]],
+    fiber_length=[[0.08, 0.06]],
+    fiber_velocity=[[-0.2, 0.1]],
+    active_force=[[300.0, 500.0]],
+    passive_force=[[0.0, 50.0]],
+)
 
 
 def fl_mujoco(x: float) -> float:
@@ -122,8 +135,13 @@ def test_bhargava2004_hand_computation():
 
 def test_bhargava2004_minimum_heat_rate():
     table = M.MuscleTable.from_arrays(**TWO)
-    rest = state(activation=[[0.0, 0.0]], excitation=[[0.01, 0.0]], fiber_length=[[0.1, 0.05]],
-                 fiber_velocity=[[0.0, 0.0]], active_force=[[0.0, 0.0]])
+    rest = state(
+        activation=[[0.0, 0.0]],
+        excitation=[[0.01, 0.0]],
+        fiber_length=[[0.1, 0.05]],
+        fiber_velocity=[[0.0, 0.0]],
+        active_force=[[0.0, 0.0]],
+    )
     torch.testing.assert_close(M.Bhargava2004MEE(table)(rest), torch.tensor([0.5 + 0.4]))  # 1 W/kg floor
     us, uf = 0.5 * math.sin(math.pi / 200), 0.5 * (1 - math.cos(math.pi / 200))
     unclamped = M.Bhargava2004MEE(table, min_heat_rate=0.0)(rest).item()
@@ -169,8 +187,13 @@ def test_batched_physiological_models_on_myolegs(myolegs):
     a = torch.rand(n, m, generator=g)
     l0, f_max = (torch.tensor(x, dtype=torch.float32) for x in (table.l0, table.f_max))
     length = l0 * (0.6 + 0.8 * torch.rand(n, m, generator=g))
-    st = {"activation": a, "excitation": a, "fiber_length": length,
-          "fiber_velocity": 0.2 * (torch.rand(n, m, generator=g) - 0.5), "active_force": a * f_max}
+    st = {
+        "activation": a,
+        "excitation": a,
+        "fiber_length": length,
+        "fiber_velocity": 0.2 * (torch.rand(n, m, generator=g) - 0.5),
+        "active_force": a * f_max,
+    }
     for name in ("bhargava2004", "umberger2010"):
         rate = M.make_metabolic_model(name, table)(st)
         assert rate.shape == (n,) and torch.isfinite(rate).all() and (rate > 0).all()
@@ -180,18 +203,23 @@ def test_configs_validate_and_override():
     assert GROUP_VALIDATORS["mee"] is M.validate_mee_config
     for path in sorted(CONF.glob("*.yaml")):
         M.validate_mee_config(OmegaConf.to_container(OmegaConf.load(path)))
-    cfg = OmegaConf.merge({"mee": OmegaConf.load(CONF / "alpha_beta.yaml")},
-                          OmegaConf.from_dotlist(["mee.alpha=2.0", "mee.beta=1.5"]))
+    cfg = OmegaConf.merge(
+        {"mee": OmegaConf.load(CONF / "alpha_beta.yaml")},
+        OmegaConf.from_dotlist(["mee.alpha=2.0", "mee.beta=1.5"]),
+    )
     model = M.make_metabolic_model(OmegaConf.to_container(cfg.mee), M.MuscleTable.from_arrays([1.0], [1.0]))
     assert (model.alpha, model.beta) == (2.0, 1.5)
 
 
-@pytest.mark.parametrize("cfg, message", [
-    ({"name": "alphabeta"}, r"unknown metabolic model 'alphabeta'; registered: alpha_beta, bhargava2004"),
-    ({"name": "alpha_beta", "gamma": 1.0}, r"unknown option 'gamma'.*allowed: alpha, beta"),
-    ({"name": "alpha_beta", "alpha": -1.0}, r"mee.alpha=-1.0"),
-    ({"name": "umberger2010", "muscles": 3}, r"unknown option 'muscles'"),
-])
+@pytest.mark.parametrize(
+    "cfg, message",
+    [
+        ({"name": "alphabeta"}, r"unknown metabolic model 'alphabeta'; registered: alpha_beta, bhargava2004"),
+        ({"name": "alpha_beta", "gamma": 1.0}, r"unknown option 'gamma'.*allowed: alpha, beta"),
+        ({"name": "alpha_beta", "alpha": -1.0}, r"mee.alpha=-1.0"),
+        ({"name": "umberger2010", "muscles": 3}, r"unknown option 'muscles'"),
+    ],
+)
 def test_config_errors(cfg, message):
     with pytest.raises(ConfigError, match=message):
         M.validate_mee_config(cfg)

@@ -43,8 +43,13 @@ def random_states(human, n, rng, consistent=True, model=None):
         if m.na:
             d.act[:] = a  # activation dynamics on: the force uses act
         mujoco.mj_forward(m, d)
-        for key, val in (("qpos", d.qpos), ("moment", d.actuator_moment), ("length", d.actuator_length),
-                         ("velocity", d.actuator_velocity), ("act", a)):
+        for key, val in (
+            ("qpos", d.qpos),
+            ("moment", d.actuator_moment),
+            ("length", d.actuator_length),
+            ("velocity", d.actuator_velocity),
+            ("act", a),
+        ):
             out[key].append(np.array(val))
         # only muscles act (other ctrl = 0), projected onto the independent DoFs
         out["ref"].append(human.coupling.project(d.qfrc_actuator.copy(), d.qpos.copy()))
@@ -84,18 +89,30 @@ def test_vectorised_curves_match_mujoco(human):
     m = human.model
     mus = human.muscle_actuators
     rng = np.random.default_rng(0)
-    lr, acc0, gp, bp = (m.actuator_lengthrange[mus], m.actuator_acc0[mus], m.actuator_gainprm[mus],
-                        m.actuator_biasprm[mus])
+    lr, acc0, gp, bp = (
+        m.actuator_lengthrange[mus],
+        m.actuator_acc0[mus],
+        m.actuator_gainprm[mus],
+        m.actuator_biasprm[mus],
+    )
     l0 = (lr[:, 1] - lr[:, 0]) / (gp[:, 1] - gp[:, 0])
     # normalised length 0.2..2.0 and velocity -1.3..1.3 (in l0 * vmax units): every branch
     L = rng.uniform(0.2, 2.0, (40, 80))
     V = rng.uniform(-1.3, 1.3, (40, 80))
     length = lr[:, 0] + (L - gp[:, 0]) * l0
     vel = V * l0 * gp[:, 6]
-    ref_g = np.array([[mujoco.mju_muscleGain(length[k, i], vel[k, i], lr[i], acc0[i], gp[i, :9])
-                       for i in range(80)] for k in range(40)])
-    ref_b = np.array([[mujoco.mju_muscleBias(length[k, i], lr[i], acc0[i], bp[i, :9]) for i in range(80)]
-                      for k in range(40)])
+    ref_g = np.array(
+        [
+            [mujoco.mju_muscleGain(length[k, i], vel[k, i], lr[i], acc0[i], gp[i, :9]) for i in range(80)]
+            for k in range(40)
+        ]
+    )
+    ref_b = np.array(
+        [
+            [mujoco.mju_muscleBias(length[k, i], lr[i], acc0[i], bp[i, :9]) for i in range(80)]
+            for k in range(40)
+        ]
+    )
     assert np.count_nonzero(ref_g) > 100 and np.count_nonzero(ref_b) > 100
     np.testing.assert_allclose(muscle_gain(length, vel, lr, acc0, gp), ref_g, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(muscle_bias(length, lr, acc0, bp), ref_b, rtol=1e-12, atol=1e-9)
@@ -159,8 +176,9 @@ def test_related_dofs_reduction(human, amap):
     mujoco.mj_forward(m, pattern)
     for n in range(3):
         dense = np.zeros((m.nu, m.nv))
-        mujoco.mju_sparse2dense(dense, s["moment"][n], pattern.moment_rownnz, pattern.moment_rowadr,
-                                pattern.moment_colind)
+        mujoco.mju_sparse2dense(
+            dense, s["moment"][n], pattern.moment_rownnz, pattern.moment_rowadr, pattern.moment_colind
+        )
         proj = np.array([human.coupling.project(dense[a], s["qpos"][n]) for a in human.muscle_actuators])
         for i in range(80):
             mask = np.ones(31, bool)
@@ -184,7 +202,6 @@ def test_leg_rows_map_is_the_restriction(human, amap):
     assert np.abs(full.A[:, human.upper_rows]).max() == 0 and np.abs(full.A[:, human.root_rows]).max() == 0
     with pytest.raises(ValueError, match="not among the map's rows"):
         MuscleAffineMap(human, human.upper_rows)
-
 
 
 def test_dense_terms_equal_the_reference_call(human):

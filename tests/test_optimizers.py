@@ -242,8 +242,9 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     # the baseline: the saved surrogate itself at each optimal gait with the exo off
     x = np.stack([table["stride_ratio"], table["cadence_ratio"], np.zeros(16), np.zeros(16)], axis=1)
     np.testing.assert_allclose(table["cot_unassisted"], model.predict(x), rtol=1e-5, atol=1e-5)
-    np.testing.assert_allclose(table["reduction_pct"], 100 * (1 - table["cot"] / table["cot_unassisted"]),
-                               atol=1e-3)
+    np.testing.assert_allclose(
+        table["reduction_pct"], 100 * (1 - table["cot"] / table["cot_unassisted"]), atol=1e-3
+    )
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3"):
         bad = compose("optimize", overrides=["dataset.path=synthetic", "optimizer.name=newton"])
     with pytest.raises(ValueError, match="optimizer: unknown optimiser 'newton'"):  # before any work

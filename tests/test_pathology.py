@@ -46,8 +46,9 @@ def test_weakness_scales_force_of_named_muscles_only(myolegs, name):
         for k, s in enumerate(sev):
             np.testing.assert_array_equal(prm[k, targeted, 2], base[targeted, 2] * (1.0 - s))
             np.testing.assert_array_equal(prm[k, ~targeted], base[~targeted])  # other muscles
-            np.testing.assert_array_equal(np.delete(prm[k, targeted], 2, axis=1),
-                                          np.delete(base[targeted], 2, axis=1))  # other params
+            np.testing.assert_array_equal(
+                np.delete(prm[k, targeted], 2, axis=1), np.delete(base[targeted], 2, axis=1)
+            )  # other params
         np.testing.assert_array_equal(prm[0], base)  # the healthy sim is untouched
     # inputs untouched, and re-applying from the base is not cumulative
     np.testing.assert_array_equal(model.actuator_gainprm, base_g)
@@ -56,8 +57,14 @@ def test_weakness_scales_force_of_named_muscles_only(myolegs, name):
 
 
 def test_named_muscles_per_preset():
-    assert preset("calcaneal").actuators == ("soleus_r", "gasmed_r", "gaslat_r",
-                                             "soleus_l", "gasmed_l", "gaslat_l")
+    assert preset("calcaneal").actuators == (
+        "soleus_r",
+        "gasmed_r",
+        "gaslat_r",
+        "soleus_l",
+        "gasmed_l",
+        "gaslat_l",
+    )
     assert set(preset("waddling").muscles) == {f"gl{p}{i}" for p in ("max", "med", "min") for i in (1, 2, 3)}
     assert preset("crouch").actuators == ("psoas_r", "psoas_l")
     with_iliacus = set(preset("crouch", include_iliacus=True).actuators)
@@ -86,10 +93,14 @@ def test_contracture_scales_optimal_length_keeps_slack(myolegs, name):
             l0, lt = l0_lt(prm[k])
             np.testing.assert_allclose(l0[targeted], ck * base_l0[targeted], rtol=1e-12)
             np.testing.assert_allclose(lt[targeted], base_lt[targeted], rtol=1e-12, atol=1e-14)
-            np.testing.assert_array_equal(prm[k, ~targeted], model.actuator_gainprm[~targeted]
-                                          if prm is g else model.actuator_biasprm[~targeted])
-            np.testing.assert_array_equal(prm[k, targeted, 2:], (model.actuator_gainprm if prm is g
-                                                                 else model.actuator_biasprm)[targeted, 2:])
+            np.testing.assert_array_equal(
+                prm[k, ~targeted],
+                model.actuator_gainprm[~targeted] if prm is g else model.actuator_biasprm[~targeted],
+            )
+            np.testing.assert_array_equal(
+                prm[k, targeted, 2:],
+                (model.actuator_gainprm if prm is g else model.actuator_biasprm)[targeted, 2:],
+            )
 
 
 def test_contracture_raises_passive_force_at_neutral_pose(myolegs):
@@ -142,8 +153,10 @@ def test_per_sim_base_and_healthy(myolegs):
         preset("calcaneal").apply(base[:, :2], base[:, :2], names[-2:], 0.1)
 
 
-@pytest.mark.parametrize("name, bad", [("equinus", 0.6), ("calcaneal", 0.5), ("footdrop", -0.1),
-                                       ("crouch", 1.2), ("waddling", float("nan"))])
+@pytest.mark.parametrize(
+    "name, bad",
+    [("equinus", 0.6), ("calcaneal", 0.5), ("footdrop", -0.1), ("crouch", 1.2), ("waddling", float("nan"))],
+)
 def test_out_of_range_severity_refused(myolegs, name, bad):
     model, names = myolegs
     lo, hi = preset(name).severity_range
@@ -156,6 +169,7 @@ def test_uniform_and_fixed_sampling_ranges_and_seeding():
     s = P.SeveritySampler(0.55, 1.0, mode="uniform", seed=3).sample(4000)
     assert s.dtype == torch.float64 and s.min() >= 0.55 and s.max() <= 1.0
     assert abs(s.mean().item() - 0.775) < 0.01
+
     def draw(seed):
         return P.SeveritySampler(0.55, 1.0, seed=seed).sample(50)
 
@@ -216,16 +230,28 @@ def test_conf_files_validate():
     assert P.make_pathology({"name": "crouch", "severity": 0.8}).sampler.sample(2).tolist() == [0.8, 0.8]
 
 
-@pytest.mark.parametrize("cfg, message", [
-    ({"name": "crouchh"}, r"unknown pathology 'crouchh'; registered: calcaneal, crouch, equinus, footdrop"),
-    ({"name": "calcaneal", "severity": [0.0, 0.6]}, r"'calcaneal': severity 0.6 is outside .* \[0.0, 0.4\]"),
-    ({"name": "equinus", "severity": 0.5}, r"'equinus': severity 0.5 is outside its range \[0.73, 1.0\]"),
-    ({"name": "equinus", "severity": [0.8, 0.9], "sampling": "fixed"}, r"fixed needs one severity value"),
-    ({"name": "equinus", "severity": 0.8, "sampling": "adaptive"}, r"needs a \[low, high\] severity range"),
-    ({"name": "equinus", "sampling": "sometimes"}, r"sampling='sometimes'"),
-    ({"name": "crouch", "iliacus": True}, r"unknown option 'iliacus'.*include_iliacus.*sampler options"),
-    ({"name": "crouch", "bins": 0}, r"bins=0"),
-])
+@pytest.mark.parametrize(
+    "cfg, message",
+    [
+        (
+            {"name": "crouchh"},
+            r"unknown pathology 'crouchh'; registered: calcaneal, crouch, equinus, footdrop",
+        ),
+        (
+            {"name": "calcaneal", "severity": [0.0, 0.6]},
+            r"'calcaneal': severity 0.6 is outside .* \[0.0, 0.4\]",
+        ),
+        ({"name": "equinus", "severity": 0.5}, r"'equinus': severity 0.5 is outside its range \[0.73, 1.0\]"),
+        ({"name": "equinus", "severity": [0.8, 0.9], "sampling": "fixed"}, r"fixed needs one severity value"),
+        (
+            {"name": "equinus", "severity": 0.8, "sampling": "adaptive"},
+            r"needs a \[low, high\] severity range",
+        ),
+        ({"name": "equinus", "sampling": "sometimes"}, r"sampling='sometimes'"),
+        ({"name": "crouch", "iliacus": True}, r"unknown option 'iliacus'.*include_iliacus.*sampler options"),
+        ({"name": "crouch", "bins": 0}, r"bins=0"),
+    ],
+)
 def test_config_errors(cfg, message):
     with pytest.raises(ConfigError, match=message):
         P.validate_pathology_config(cfg)

@@ -27,11 +27,28 @@ TRUTH = {
     "footdrop": ((0.0, 0.5), lambda s: np.full_like(s, 9.0), 0.08),  # control: no trend at all
 }
 SETTINGS = {
-    "speeds_kmh": [2.0, 2.75, 3.5], "n_severities": 5, "severity_axis": "deviation", "neutral": {},
-    "gait": "free", "lambda_1": 0.0, "lambda_2": 0.0,
-    "surrogate": {"hidden": [64, 64], "activations": ["gelu", "tanh"], "epochs": 400, "lr_init": 0.02,
-                  "lr_end": 1e-3, "val_fraction": 0.1, "patience": None, "eval_every": 20, "seed": 0,
-                  "lambda_grad": 1e-3, "lambda_l1": 0.0, "lambda_l2": 0.0, "device": "cpu"},
+    "speeds_kmh": [2.0, 2.75, 3.5],
+    "n_severities": 5,
+    "severity_axis": "deviation",
+    "neutral": {},
+    "gait": "free",
+    "lambda_1": 0.0,
+    "lambda_2": 0.0,
+    "surrogate": {
+        "hidden": [64, 64],
+        "activations": ["gelu", "tanh"],
+        "epochs": 400,
+        "lr_init": 0.02,
+        "lr_end": 1e-3,
+        "val_fraction": 0.1,
+        "patience": None,
+        "eval_every": 20,
+        "seed": 0,
+        "lambda_grad": 1e-3,
+        "lambda_l1": 0.0,
+        "lambda_l2": 0.0,
+        "device": "cpu",
+    },
     "surrogate_loss": {"name": "huber", "delta": 1.0},
     "optimizer": {"name": "slsqp", "n_starts": 2, "seed": 0},
     "torch_threads": 1,
@@ -54,8 +71,16 @@ def synthetic_pathology_dataset(path: Path, preset: str, seed: int, n: int = 250
         cols["cot"] = 3.0 + 1.5 * (v - 1.25) ** 2 + kappa_term + delay_term + noise
         cols["cot"][:5] = np.nan  # failed rollouts
         reason = np.where(np.isnan(cols["cot"]), "fall", "ok")
-        write_status(path, index, {"reason": reason, "measured_speed": v, "n_cycles": np.full(index.size, 10),
-                                   "cot_cv": np.where(reason == "ok", cv, np.nan)})
+        write_status(
+            path,
+            index,
+            {
+                "reason": reason,
+                "measured_speed": v,
+                "n_cycles": np.full(index.size, 10),
+                "cot_cv": np.where(reason == "ok", cv, np.nan),
+            },
+        )
         writer.write(index, cols)
     return path
 
@@ -63,8 +88,13 @@ def synthetic_pathology_dataset(path: Path, preset: str, seed: int, n: int = 250
 @pytest.fixture(scope="module")
 def datasets(tmp_path_factory):
     root = tmp_path_factory.mktemp("patho")
-    return {preset: [synthetic_pathology_dataset(root / f"{preset}_{k}", preset, seed=10 * k + 1)
-                     for k in range(1 if preset == "footdrop" else 2)] for preset in TRUTH}
+    return {
+        preset: [
+            synthetic_pathology_dataset(root / f"{preset}_{k}", preset, seed=10 * k + 1)
+            for k in range(1 if preset == "footdrop" else 2)
+        ]
+        for preset in TRUTH
+    }
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +105,13 @@ def study(datasets, tmp_path_factory):
 
 def test_recovers_the_sign_of_the_gain_trend_with_a_high_r2(study):
     out, table = study
-    assert [(r["preset"], r["seed"]) for r in table] == [("crouch", "seed1"), ("crouch", "seed2"),
-                                                         ("waddling", "seed1"), ("waddling", "seed2"),
-                                                         ("footdrop", "seed1")]
+    assert [(r["preset"], r["seed"]) for r in table] == [
+        ("crouch", "seed1"),
+        ("crouch", "seed2"),
+        ("waddling", "seed1"),
+        ("waddling", "seed2"),
+        ("footdrop", "seed1"),
+    ]
     *trends, flat = table
     assert abs(flat["slope"]) < 3.0, flat  # a flat optimum gives no trend (vs |slope| ~ 25 below)
     for row in trends:
@@ -100,11 +134,13 @@ def test_table_curves_cv_and_figure_are_written(study):
     assert len(curves) == 5 * 5
     crouch1 = [r for r in curves if r["preset"] == "crouch" and r["seed"] == "seed1"]
     # deviation axis of a contracture: |c - 1| over the grid c = linspace(0.55, 1, 5)
-    np.testing.assert_allclose([float(r["severity_axis_value"]) for r in crouch1],
-                               np.abs(np.linspace(0.55, 1.0, 5) - 1.0), atol=1e-6)
+    np.testing.assert_allclose(
+        [float(r["severity_axis_value"]) for r in crouch1], np.abs(np.linspace(0.55, 1.0, 5) - 1.0), atol=1e-6
+    )
     # the optimal gain at each severity close to the truth (mean over speeds of a speed-free kappa*)
-    np.testing.assert_allclose([float(r["mean_kappa"]) for r in crouch1],
-                               TRUTH["crouch"][1](np.linspace(0.55, 1.0, 5)), atol=1.5)
+    np.testing.assert_allclose(
+        [float(r["mean_kappa"]) for r in crouch1], TRUTH["crouch"][1](np.linspace(0.55, 1.0, 5)), atol=1.5
+    )
     # per-cycle CV comes from sample.py's status files (valid rows only); the residual CV is ~noise/mean
     by_preset = {r["preset"]: r for r in table}
     assert by_preset["crouch"]["cv_cycles"] == pytest.approx(0.02)
@@ -130,19 +166,41 @@ def test_bad_input_fails_before_any_fit(datasets, tmp_path):
 
 
 def test_study_app_reports_config_errors(tmp_path):
-    run = subprocess.run([sys.executable, str(ROOT / "study.py"), f"datasets={{crouch: [{tmp_path}]}}",
-                          f"hydra.run.dir={tmp_path / 'run'}"], capture_output=True, text=True, timeout=120,
-                         cwd=ROOT)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "study.py"),
+            f"datasets={{crouch: [{tmp_path}]}}",
+            f"hydra.run.dir={tmp_path / 'run'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert run.returncode != 0 and "error: no manifest.json" in run.stderr
 
 
 def test_study_app_end_to_end(datasets, tmp_path):
     """The Hydra app: datasets from the command line, conf/study.yaml defaults, tiny fit."""
-    overrides = [f"datasets={{crouch: [{datasets['crouch'][0]}]}}", "surrogate.epochs=20",
-                 "surrogate.hidden=[16]", "surrogate.activations=[tanh]", "surrogate.patience=null",
-                 "n_severities=3", "speeds_kmh=[3.0]", "optimizer.n_starts=1", f"hydra.run.dir={tmp_path}"]
-    run = subprocess.run([sys.executable, str(ROOT / "study.py"), *overrides], capture_output=True, text=True,
-                         timeout=180, cwd=ROOT)
+    overrides = [
+        f"datasets={{crouch: [{datasets['crouch'][0]}]}}",
+        "surrogate.epochs=20",
+        "surrogate.hidden=[16]",
+        "surrogate.activations=[tanh]",
+        "surrogate.patience=null",
+        "n_severities=3",
+        "speeds_kmh=[3.0]",
+        "optimizer.n_starts=1",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "study.py"), *overrides],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        cwd=ROOT,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     rows = list(csv.DictReader((tmp_path / FITS_CSV).open()))
     assert [(r["preset"], r["seed"]) for r in rows] == [("crouch", "seed1")]

@@ -15,17 +15,27 @@ from tests.test_severity_sampling import BINS, SMALL, make_trainer
 torch.set_num_threads(1)
 
 
-@pytest.mark.parametrize("key, value", [("sampling", "sometimes"), ("bins", 0), ("temperature", 0.0),
-                                        ("uniform_mix", 1.5), ("ema", 0.0)])
+@pytest.mark.parametrize(
+    "key, value",
+    [("sampling", "sometimes"), ("bins", 0), ("temperature", 0.0), ("uniform_mix", 1.5), ("ema", 0.0)],
+)
 def test_bad_sampler_settings_name_the_key(key, value):
     with pytest.raises(ConfigError, match=f"env.phase0_sampler.{key}"):
         Phase0SamplerConfig(**{key: value})
 
 
 def test_env_draws_start_phases_from_the_adaptive_sampler(compose):
-    cfg = compose(["env.num_envs=4", "env.phase0_sampler.sampling=adaptive", "env.phase0_sampler.bins=10",
-                   "env.phase0_sampler.uniform_mix=0.0", "env.phase0_sampler.temperature=0.05", "exo=none",
-                   "env.physics_threads=1"])
+    cfg = compose(
+        [
+            "env.num_envs=4",
+            "env.phase0_sampler.sampling=adaptive",
+            "env.phase0_sampler.bins=10",
+            "env.phase0_sampler.uniform_mix=0.0",
+            "env.phase0_sampler.temperature=0.05",
+            "exo=none",
+            "env.physics_threads=1",
+        ]
+    )
     env = make_training_env(cfg)
     sampler = env.sim.params.phase0_sampler
     assert sampler is not None and (sampler.low, sampler.high, sampler.bins) == (0.0, 1.0, 10)

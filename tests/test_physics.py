@@ -200,8 +200,11 @@ def test_foot_contact_sensors_equal_the_contact_forces(human):
                     world = c.frame.reshape(3, 3).T @ f[:3]  # force of geom1 on geom2, world frame
                     expected += world if bodies[1] == b else -world  # on the foot
             sensor = m.sensor(foot_sensor_name(body)).id
-            got = -d.sensordata[m.sensor_adr[sensor]:m.sensor_adr[sensor] + 3]
+            got = -d.sensordata[m.sensor_adr[sensor] : m.sensor_adr[sensor] + 3]
             np.testing.assert_allclose(got, expected, atol=1e-6, err_msg=body)
-    total = -sum(d.sensordata[m.sensor_adr[m.sensor(foot_sensor_name(b)).id] + 2]
-                 for side in FOOT_CONTACT_BODIES for b in side)
+    total = -sum(
+        d.sensordata[m.sensor_adr[m.sensor(foot_sensor_name(b)).id] + 2]
+        for side in FOOT_CONTACT_BODIES
+        for b in side
+    )
     assert total > 100.0  # the feet do carry load here

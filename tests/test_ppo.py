@@ -31,8 +31,14 @@ def small_cfg(**kw) -> PPOConfig:
 
 def collect(env, actor, frames=128):
     torch.manual_seed(0)
-    collector = Collector(env, actor, frames_per_batch=frames, total_frames=-1,
-                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    collector = Collector(
+        env,
+        actor,
+        frames_per_batch=frames,
+        total_frames=-1,
+        exploration_type=ExplorationType.RANDOM,
+        auto_register_policy_transforms=False,
+    )
     batch = next(iter(collector))
     collector.shutdown(close_env=False)
     return batch
@@ -43,8 +49,9 @@ def collect(env, actor, frames=128):
 
 def test_fixed_log_std_per_dim_and_not_learned():
     env = PointMassGaitEnv(num_envs=4)
-    net = make_posenet(OBS_DIM, env.action_spec, small_cfg(log_std=1.0, log_std_upper_body=0.5),
-                       env.upper_body_action_mask)
+    net = make_posenet(
+        OBS_DIM, env.action_spec, small_cfg(log_std=1.0, log_std_upper_body=0.5), env.upper_body_action_mask
+    )
     td = net.actor(TensorDict({"observation": torch.randn(5, OBS_DIM)}, [5]))
     assert torch.allclose(td["scale"], torch.tensor([math.e, math.e, math.exp(0.5)]).expand(5, 3))
     # every learnable parameter is in the mean MLP: the std has no gradient path
@@ -87,8 +94,9 @@ def test_normaliser_matches_numpy_over_all_batches_and_clips():
 def test_kl_term_is_the_closed_form_gaussian_kl_times_beta():
     env = PointMassGaitEnv(num_envs=4)
     net = make_posenet(OBS_DIM, env.action_spec, small_cfg(), env.upper_body_action_mask)
-    loss = ClipKLPPOLoss(net.actor, net.critic, kl_coef=0.3, kl_target=0.01, entropy_bonus=False,
-                         loss_critic_type="l2")
+    loss = ClipKLPPOLoss(
+        net.actor, net.critic, kl_coef=0.3, kl_target=0.01, entropy_bonus=False, loss_critic_type="l2"
+    )
     obs = torch.randn(16, OBS_DIM)
     with torch.no_grad():
         td = net.actor(TensorDict({"observation": obs}, [16]))
@@ -159,15 +167,22 @@ def test_ppo_update_gae_metrics_and_parameters():
     ppo = make_ppo(net.actor, net.critic, cfg)
     batch = collect(env, net.actor)
     with torch.no_grad():
+
         def values(td):
             return net.critic(td.select("observation").clone())["state_value"].squeeze(-1).numpy()
 
         value, next_value = values(batch), values(batch["next"])
     nxt = batch["next"]
     assert nxt["terminated"].any() and nxt["truncated"].any()
-    expected = gae_by_hand(nxt["reward"].squeeze(-1).numpy(), value, next_value,
-                           nxt["terminated"].squeeze(-1).float().numpy(), nxt["done"].squeeze(-1).numpy(),
-                           cfg.gamma, cfg.lmbda)
+    expected = gae_by_hand(
+        nxt["reward"].squeeze(-1).numpy(),
+        value,
+        next_value,
+        nxt["terminated"].squeeze(-1).float().numpy(),
+        nxt["done"].squeeze(-1).numpy(),
+        cfg.gamma,
+        cfg.lmbda,
+    )
     before = [p.detach().clone() for p in net.actor.parameters()]
     metrics = ppo.update(batch)
     np.testing.assert_allclose(batch["advantage"].squeeze(-1).numpy(), expected, rtol=1e-4, atol=1e-5)

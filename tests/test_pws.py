@@ -105,8 +105,14 @@ def test_pws_json_roundtrip_and_errors(tmp_path):
         read_pws_json(p)
 
 
-PAIR_PWS = {(1.0, 1.0): 1.55, (1.0, 2.0): 1.50, (1.5, 1.0): 1.27, (1.5, 2.0): 1.20, (2.0, 1.0): 0.95,
-            (2.0, 2.0): 0.90}
+PAIR_PWS = {
+    (1.0, 1.0): 1.55,
+    (1.0, 2.0): 1.50,
+    (1.5, 1.0): 1.27,
+    (1.5, 2.0): 1.20,
+    (2.0, 1.0): 0.95,
+    (2.0, 2.0): 0.90,
+}
 
 
 def fake_multirun(root):
@@ -117,7 +123,8 @@ def fake_multirun(root):
             d = root / str(job)
             (d / ".hydra").mkdir(parents=True)
             (d / ".hydra" / "config.yaml").write_text(
-                f"seed: {seed}\nmee:\n  name: alpha_beta\n  alpha: {alpha}\n  beta: {beta}\n")
+                f"seed: {seed}\nmee:\n  name: alpha_beta\n  alpha: {alpha}\n  beta: {beta}\n"
+            )
             target = pws + noise  # a 3-point sweep whose minimum is at this speed
             res = eval_pws([0.5, target / 2.0, 0.8], [2.0, 2.0, 2.0], [4.0, 3.0, 4.0])
             write_pws_json(d, res)
@@ -144,8 +151,10 @@ def test_mee_selection_picks_pair_closest_to_human_pws(tmp_path):
     files = write_selection(sel, tmp_path / "report")
     lines = files["pairs"].read_text().splitlines()
     assert lines[0].startswith("alpha,beta,n_runs,pws_mean,pws_sd,abs_error,selected") and len(lines) == 7
-    assert sum(line.endswith("True") for line in lines) == 1 and "1.5,1.0,2," in [x for x in lines if
-                                                                                  x.endswith("True")][0]
+    assert (
+        sum(line.endswith("True") for line in lines) == 1
+        and "1.5,1.0,2," in [x for x in lines if x.endswith("True")][0]
+    )
     assert len(files["jobs"].read_text().splitlines()) == 14
     assert files["png"].stat().st_size > 1000 and files["csv"].stat().st_size > 0
 

@@ -10,9 +10,21 @@ from exoplore.sim.reference_gait import (
     target_speed,
 )
 
-JOINTS = ["hip_flexion_r", "hip_adduction_r", "knee_angle_r", "ankle_angle_r",
-          "hip_flexion_l", "knee_angle_l", "ankle_angle_l", "lumbar_extension",
-          "arm_flex_r", "arm_flex_l", "elbow_flex_r", "elbow_flex_l", "subtalar_angle_r"]
+JOINTS = [
+    "hip_flexion_r",
+    "hip_adduction_r",
+    "knee_angle_r",
+    "ankle_angle_r",
+    "hip_flexion_l",
+    "knee_angle_l",
+    "ankle_angle_l",
+    "lumbar_extension",
+    "arm_flex_r",
+    "arm_flex_l",
+    "elbow_flex_r",
+    "elbow_flex_l",
+    "subtalar_angle_r",
+]
 COL = {n: i for i, n in enumerate(JOINTS)}
 GAIT = ReferenceGait(JOINTS)
 PHASE = np.linspace(0.0, 1.0, 1001)
@@ -38,8 +50,9 @@ def test_fourier_series_evaluated_by_hand_at_phase_zero_and_quarter():
     assert GAIT.pose(0.0)[0, COL["hip_flexion_r"]] == pytest.approx(a0 + sum(a), abs=1e-12)
     # At phi = 1/4: cos(pi k / 2), sin(pi k / 2) cycle through (0, 1), (-1, 0), (0, -1), (1, 0).
     a0, a, b = FOURIER["ankle_dorsiflexion"]
-    by_hand = a0 + sum(a[k - 1] * round(np.cos(np.pi * k / 2)) + b[k - 1] * round(np.sin(np.pi * k / 2))
-                       for k in range(1, 9))
+    by_hand = a0 + sum(
+        a[k - 1] * round(np.cos(np.pi * k / 2)) + b[k - 1] * round(np.sin(np.pi * k / 2)) for k in range(1, 9)
+    )
     assert GAIT.pose(0.25)[0, COL["ankle_angle_r"]] == pytest.approx(by_hand, abs=1e-12)
 
 
@@ -88,8 +101,10 @@ def test_velocity_matches_finite_difference_batched():
 def test_gait_parameter_helpers():
     assert target_speed(1.0, 1.0) == pytest.approx(1.2182, abs=1e-4)
     assert target_speed(0.5, 1.4) == pytest.approx(0.5 * 1.34 * 1.4 / 1.1)
-    np.testing.assert_allclose(target_speed(np.array([0.2, 1.4]), np.array([0.7, 1.4])),
-                               [0.2 * 1.34 * 0.7 / 1.1, 1.4 * 1.34 * 1.4 / 1.1])
+    np.testing.assert_allclose(
+        target_speed(np.array([0.2, 1.4]), np.array([0.7, 1.4])),
+        [0.2 * 1.34 * 0.7 / 1.1, 1.4 * 1.34 * 1.4 / 1.1],
+    )
     assert phase_rate(1.0) == pytest.approx(1 / 1.1)
     # Paper's ranges: step length [13.4, 93.8] cm, step frequency [1.27, 2.55] steps/s.
     assert step_length(0.2) == pytest.approx(0.134) and step_length(1.4) == pytest.approx(0.938)

@@ -50,13 +50,15 @@ def test_build_by_name_and_kwargs():
 
 
 def test_plugin_by_target_outside_the_package(tmp_path, monkeypatch):
-    (tmp_path / "my_ext.py").write_text(textwrap.dedent("""
+    (tmp_path / "my_ext.py").write_text(
+        textwrap.dedent("""
         class Doubler:
             def __init__(self, factor, offset=0.0):
                 self.factor, self.offset = factor, offset
             def __call__(self, x):
                 return self.factor * x + self.offset
-    """))
+    """)
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     reg, _ = make_registry()
     obj = build(reg, {"_target_": "my_ext.Doubler", "factor": 2.0}, offset=1.0)

@@ -30,9 +30,20 @@ torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 CONF_DIR = REPO / "conf"
-TINY = ["experiment=smoke", "logger=none", "env.num_envs=4", "env.physics_threads=1",
-        "ppo.frames_per_batch=128", "ppo.minibatch_size=32", "ppo.epochs=1", "ppo.hidden=[32,32]",
-        "mcn.hidden=[32,32]", "mcn.epochs=1", "mcn.minibatch_size=32", "checkpoint_every=1"]
+TINY = [
+    "experiment=smoke",
+    "logger=none",
+    "env.num_envs=4",
+    "env.physics_threads=1",
+    "ppo.frames_per_batch=128",
+    "ppo.minibatch_size=32",
+    "ppo.epochs=1",
+    "ppo.hidden=[32,32]",
+    "mcn.hidden=[32,32]",
+    "mcn.epochs=1",
+    "mcn.minibatch_size=32",
+    "checkpoint_every=1",
+]
 SCALARS = Path("logs") / "scalars"
 
 
@@ -71,9 +82,20 @@ def test_resume_from_another_run_dir_is_checked_too(compose, tmp_path):
 
 def test_resume_allows_the_safe_keys_and_applies_them(compose, tmp_path):
     train_stub(compose(TINY + ["iterations=1"]), tmp_path)
-    safe = ["iterations=2", "checkpoint_every=2", "torch_threads=1", "experiment_name=other", "logger=csv",
-            "env.num_envs=8", "ppo.lr=1e-4", "ppo.lr_final=null", "ppo.epochs=2", "ppo.minibatch_size=64",
-            "mcn.lr=3e-4", "mcn.epochs=2"]
+    safe = [
+        "iterations=2",
+        "checkpoint_every=2",
+        "torch_threads=1",
+        "experiment_name=other",
+        "logger=csv",
+        "env.num_envs=8",
+        "ppo.lr=1e-4",
+        "ppo.lr_final=null",
+        "ppo.epochs=2",
+        "ppo.minibatch_size=64",
+        "mcn.lr=3e-4",
+        "mcn.epochs=2",
+    ]
     cfg = compose(TINY + safe)
     trainer = Trainer(cfg, make_stub_env(cfg), tmp_path, progress=False)
     assert trainer.iteration == 1 and trainer.num_envs == 8
@@ -101,8 +123,11 @@ def test_a_run_dir_of_invalid_checkpoints_is_refused_until_resume_fresh(compose,
     train_stub(cfg, tmp_path)
     for _, path in list_checkpoints(tmp_path / "checkpoints"):
         path.write_bytes(path.read_bytes()[:100])  # truncated
-    with pytest.raises(ConfigError, match=r"holds no valid checkpoint: ckpt_2\.pt \(.*truncated.*\), "
-                                          r"ckpt_1\.pt .*resume=fresh"):
+    with pytest.raises(
+        ConfigError,
+        match=r"holds no valid checkpoint: ckpt_2\.pt \(.*truncated.*\), "
+        r"ckpt_1\.pt .*resume=fresh",
+    ):
         run(cfg, tmp_path, no_env)
     generator = (tmp_path / "generator.pt").read_bytes()
     with pytest.raises(ConfigError, match="holds no valid checkpoint"):  # also with resume=PATH elsewhere
@@ -234,8 +259,16 @@ def test_kill_9_then_resume_leaves_one_log_row_per_iteration(compose, tmp_path):
 
 
 def train_py(run_dir: Path, *extra: str) -> list[str]:
-    return [sys.executable, "train.py", "experiment=smoke", "iterations=8", "checkpoint_every=2",
-            "env.physics_threads=1", f"hydra.run.dir={run_dir}", *extra]
+    return [
+        sys.executable,
+        "train.py",
+        "experiment=smoke",
+        "iterations=8",
+        "checkpoint_every=2",
+        "env.physics_threads=1",
+        f"hydra.run.dir={run_dir}",
+        *extra,
+    ]
 
 
 @pytest.mark.slow
@@ -247,8 +280,13 @@ def test_train_py_kill_9_resume_and_refusal_on_the_real_env(tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     assert_one_row_per_iteration(tmp_path, 8)
     assert [s for s, _ in csv_rows(tmp_path / SCALARS / "train" / "unstable_resets.csv")] == list(range(1, 9))
-    refused = subprocess.run(train_py(tmp_path, "exo=none", "pathology=crouch"), cwd=REPO,
-                             capture_output=True, text=True, timeout=300)
+    refused = subprocess.run(
+        train_py(tmp_path, "exo=none", "pathology=crouch"),
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     lines = (refused.stdout + refused.stderr).strip().splitlines()
     assert refused.returncode == 1 and len(lines) == 1, lines
     assert lines[0].startswith("error: resume:")

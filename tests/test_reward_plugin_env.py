@@ -7,11 +7,15 @@ from exoplore.rewards import keys
 
 
 def test_plugin_reward_is_used_by_the_env(compose):
-    cfg = compose([
-        "env.num_envs=2", "exo=none",
-        "+reward.terms.mine._target_=tests.plugins.my_reward.MyTerm",
-        "+reward.terms.mine.weight=0.5", "+reward.terms.mine.scale=3.0",
-    ])
+    cfg = compose(
+        [
+            "env.num_envs=2",
+            "exo=none",
+            "+reward.terms.mine._target_=tests.plugins.my_reward.MyTerm",
+            "+reward.terms.mine.weight=0.5",
+            "+reward.terms.mine.scale=3.0",
+        ]
+    )
     env = make_training_env(cfg)
     td = env.rollout(3, break_when_any_done=False)
     mine = td["next", "reward_terms", "mine"]

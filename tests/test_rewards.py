@@ -33,8 +33,9 @@ def make_td(**info: list) -> TensorDict:
 def close(value: torch.Tensor, expected: list[float], atol: float = 1e-7, rtol: float = 1e-5) -> None:
     """float32 result vs float64 hand values; pass ``atol=0`` where the expected values are tiny."""
     assert value.dtype == torch.float32
-    torch.testing.assert_close(value.double(), torch.tensor(expected, dtype=torch.float64),
-                               atol=atol, rtol=rtol)
+    torch.testing.assert_close(
+        value.double(), torch.tensor(expected, dtype=torch.float64), atol=atol, rtol=rtol
+    )
 
 
 def falloff(x: float, k: float = 4.0, floor: float = 0.1) -> float:
@@ -65,8 +66,10 @@ def test_velocity_kernel_dead_band_and_lateral():
     ]
     close(R.VelocityReward()(td), hand)
     assert hand[0] == pytest.approx(EXP(-2.5))
-    close(R.VelocityReward(k_vel=40.0)(td), [EXP(-40 * 0.25), 1.0, EXP(-40 * 0.08), EXP(-40 * 0.09),
-                                              EXP(-40 * 0.01), EXP(-40 * 0.25)])
+    close(
+        R.VelocityReward(k_vel=40.0)(td),
+        [EXP(-40 * 0.25), 1.0, EXP(-40 * 0.08), EXP(-40 * 0.09), EXP(-40 * 0.01), EXP(-40 * 0.25)],
+    )
     close(R.VelocityReward(dead_band_frac=0.0)(td)[1:2], [EXP(-10 * 0.05**2)])
     close(R.VelocityReward(dead_band_frac=0.4)(td), [1.0, 1.0, 1.0, 1.0, EXP(-0.1), 1.0])
 
@@ -75,8 +78,18 @@ def test_velocity_kernel_dead_band_and_lateral():
 def test_step_margin_miss_floor_lateral_and_contact():
     # stride 1.0: forward margin 0.15 m, lateral tolerance 0.01 m
     td = make_td(
-        step_error=[[0.1, 0.0], [0.2, 0.0], [4.0, 0.0], [0.1, 0.05], [-0.1, -0.05], [0.1, 0.005],
-                    [0.0, 0.0], [0.0, 0.05], [0.25, 0.0], [0.2, 0.41]],
+        step_error=[
+            [0.1, 0.0],
+            [0.2, 0.0],
+            [4.0, 0.0],
+            [0.1, 0.05],
+            [-0.1, -0.05],
+            [0.1, 0.005],
+            [0.0, 0.0],
+            [0.0, 0.05],
+            [0.25, 0.0],
+            [0.2, 0.41],
+        ],
         target_stride=[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 1.0],
         contact_mismatch=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
     )
@@ -102,9 +115,21 @@ def test_step_margin_miss_floor_lateral_and_contact():
 
 # ------------------------------------------------------------------------------------ head
 def test_head_factors_thresholds_and_first_cycle_gate():
-    rel = [[0.0, 0.0, 0.0], [0.15, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.0, 1.2], [0.0, 0.6, 0.0],
-           [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
-           [3.0, 4.0, 12.0], [3.0, 4.0, 12.0], [1e4, 0.0, 0.0]]
+    rel = [
+        [0.0, 0.0, 0.0],
+        [0.15, 0.0, 0.0],
+        [0.3, 0.0, 0.0],
+        [0.0, 0.0, 1.2],
+        [0.0, 0.6, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [3.0, 4.0, 12.0],
+        [3.0, 4.0, 12.0],
+        [1e4, 0.0, 0.0],
+    ]
     ang = [0.0, 0.0, 0.0, 0.0, 0.0, 20.0, 25.0, -25.0, 0.0, 0.0, 300.0, 300.0, 0.0]
     rot = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.017, -0.5, 0.3, 0.3, 0.0]
     cycle = [1.0] * 11 + [0.0, 1.0]
@@ -136,8 +161,14 @@ def test_head_factors_thresholds_and_first_cycle_gate():
 # ------------------------------------------------------------------------------------ sway
 def test_sway_linear_excess_beyond_bands():
     # bodies (pelvis, spine, foot), bands 10, 3, 12 degrees
-    body = [[9 * DEG, -2.9 * DEG, 11 * DEG], [0.0, 3.5 * DEG, 0.0], [15 * DEG, 5 * DEG, -20 * DEG],
-            [0.3, 0.0, 0.0], [0.0, 0.0, 2.0 + 12 * DEG], [1.0, 1.0, 1.0]]
+    body = [
+        [9 * DEG, -2.9 * DEG, 11 * DEG],
+        [0.0, 3.5 * DEG, 0.0],
+        [15 * DEG, 5 * DEG, -20 * DEG],
+        [0.3, 0.0, 0.0],
+        [0.0, 0.0, 2.0 + 12 * DEG],
+        [1.0, 1.0, 1.0],
+    ]
     ref = [[0.0] * 3, [0.0] * 3, [0.0] * 3, [0.1, 0.0, 0.0], [0.0] * 3, [0.0] * 3]
     td = make_td(body_angle=body, body_angle_ref=ref, cycle_complete=[1.0] * 5 + [0.0])
     hand = [
@@ -151,14 +182,18 @@ def test_sway_linear_excess_beyond_bands():
     close(R.SwayReward()(td), hand)
     close(R.SwayReward(delta_spine=4.0)(td)[1:2], [1.0])
     close(R.SwayReward(k_sway=3.0)(td)[2:3], [EXP(-3.0 * 15 * DEG)])
-    close(R.SwayReward(delta_pelvis=0.0, delta_spine=0.0, delta_foot=0.0)(td)[0:1],
-          [EXP(-1.5 * (9 + 2.9 + 11) * DEG)])
+    close(
+        R.SwayReward(delta_pelvis=0.0, delta_spine=0.0, delta_foot=0.0)(td)[0:1],
+        [EXP(-1.5 * (9 + 2.9 + 11) * DEG)],
+    )
 
 
 # ------------------------------------------------------------------------------------- arm
 def test_arm_floor_and_cap():
-    td = make_td(arm_q=[[0.1, -0.1], [0.3, 0.0], [0.05, 0.05], [3.0, 0.0], [0.1, 0.2]],
-                 arm_q_ref=[[0.1, -0.1], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    td = make_td(
+        arm_q=[[0.1, -0.1], [0.3, 0.0], [0.05, 0.05], [3.0, 0.0], [0.1, 0.2]],
+        arm_q_ref=[[0.1, -0.1], [0.1, 0.1], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]],
+    )
     raw = [0.1 + 0.9 * EXP(-10 * s) for s in (0.0, 0.2**2 + 0.1**2, 2 * 0.05**2, 9.0, 0.1**2 + 0.2**2)]
     hand = [min(0.9, r) for r in raw]
     assert hand[0] == 0.9 and hand[2] == 0.9 and raw[2] > 0.9  # the cap binds at small errors
@@ -192,8 +227,16 @@ def test_energy_piecewise_linear_and_floor():
 # ------------------------------------------------------------------------------ hei/assist
 # kappa 15 Nm -> k = 0.5, 5k = 2.5; kappa 6 -> 5k = 1; kappa 30 -> 5k = 5; kappa 0 / 1e-9: exo off
 HEI_TD = dict(
-    exo_power=[[-2.0, 3.0], [1.0, 2.0], [-4.0, -1.0], [-4.0, -1.0], [-1e-3, 0.0], [-1e6, -1e6],
-               [-0.5, 0.0], [-5.0, 5.0]],
+    exo_power=[
+        [-2.0, 3.0],
+        [1.0, 2.0],
+        [-4.0, -1.0],
+        [-4.0, -1.0],
+        [-1e-3, 0.0],
+        [-1e6, -1e6],
+        [-0.5, 0.0],
+        [-5.0, 5.0],
+    ],
     exo_gain=[15.0, 15.0, 6.0, 0.0, 1e-9, 21.0, 30.0, 0.0],
 )
 ON = [True, True, True, False, False, True, True, False]
@@ -201,10 +244,26 @@ ON = [True, True, True, False, False, True, True, False]
 
 def test_hei_multiplicative_and_additive():
     td = make_td(**HEI_TD)
-    mult = [(EXP(-2 / 2.5) + 1) / 2, 1.0, (EXP(-4) + EXP(-1)) / 2, 1.0, 1.0,
-            (EXP(-1e6 / 3.5) + EXP(-1e6 / 3.5)) / 2, (EXP(-0.5 / 5) + 1) / 2, 1.0]
-    add = [(max(0.0, 1 - 2 / 2.5) + 1) / 2, 1.0, (max(0.0, 1 - 4) + max(0.0, 1 - 1)) / 2, 0.0, 0.0,
-           0.0, (1 - 0.5 / 5 + 1) / 2, 0.0]
+    mult = [
+        (EXP(-2 / 2.5) + 1) / 2,
+        1.0,
+        (EXP(-4) + EXP(-1)) / 2,
+        1.0,
+        1.0,
+        (EXP(-1e6 / 3.5) + EXP(-1e6 / 3.5)) / 2,
+        (EXP(-0.5 / 5) + 1) / 2,
+        1.0,
+    ]
+    add = [
+        (max(0.0, 1 - 2 / 2.5) + 1) / 2,
+        1.0,
+        (max(0.0, 1 - 4) + max(0.0, 1 - 1)) / 2,
+        0.0,
+        0.0,
+        0.0,
+        (1 - 0.5 / 5 + 1) / 2,
+        0.0,
+    ]
     close(R.HEIReward()(td), mult)
     close(R.HEIReward(form="additive")(td), add)
     for r in (R.HEIReward()(td), R.HEIReward(form="additive")(td)):
@@ -220,8 +279,16 @@ def test_hei_multiplicative_and_additive():
 
 def test_assist_exponential_linear_and_none():
     td = make_td(**HEI_TD)
-    expo = [(0.5 + 0.5 * EXP(3 / 2.5)) / 2, (0.5 * EXP(1 / 2.5) + 0.5 * EXP(2 / 2.5)) / 2, 0.5, 0.0, 0.0,
-            0.5, 0.5, 0.0]
+    expo = [
+        (0.5 + 0.5 * EXP(3 / 2.5)) / 2,
+        (0.5 * EXP(1 / 2.5) + 0.5 * EXP(2 / 2.5)) / 2,
+        0.5,
+        0.0,
+        0.0,
+        0.5,
+        0.5,
+        0.0,
+    ]
     lin = [(0 + 3 / 2.5) / 2, (1 / 2.5 + 2 / 2.5) / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     close(R.AssistReward()(td), expo)
     close(R.AssistReward(form="linear")(td), lin)
@@ -288,9 +355,17 @@ def reward_cfg(compose, option: str) -> dict:
     return OmegaConf.to_container(compose([f"reward={option}"]).reward, resolve=True)
 
 
-@pytest.mark.parametrize("iteration, w_arm, w_energy", [(0, 0.1, 0.1), (2000, 0.1, 0.1), (2500, 0.55, 0.225),
-                                                       (2750, 0.775, 0.2875), (3000, 1.0, 0.35),
-                                                       (10000, 1.0, 0.35)])
+@pytest.mark.parametrize(
+    "iteration, w_arm, w_energy",
+    [
+        (0, 0.1, 0.1),
+        (2000, 0.1, 0.1),
+        (2500, 0.55, 0.225),
+        (2750, 0.775, 0.2875),
+        (3000, 1.0, 0.35),
+        (10000, 1.0, 0.35),
+    ],
+)
 def test_composer_weighted_sum_with_curriculum(compose, iteration, w_arm, w_energy):
     td = make_td(**HAND)
     composer = R.RewardComposer.from_config(reward_cfg(compose, "hei"))
@@ -357,8 +432,13 @@ def test_reward_options_share_base_through_hydra_defaults(compose):
         assert {k: v for k, v in cfg["terms"].items() if k != "hei"} == base["terms"]
     assert set(base["terms"]) == {"gait", "arm", "energy"}
     assert base["terms"]["energy"]["curve"] == "piecewise" and base["terms"]["gait"]["weight"] == 2.0
-    assert hei["terms"]["hei"] == {"name": "hei", "weight": 0.1, "form": "multiplicative", "z_scale": 5.0,
-                                   "gain_scale_nm": 30.0}
+    assert hei["terms"]["hei"] == {
+        "name": "hei",
+        "weight": 0.1,
+        "form": "multiplicative",
+        "z_scale": 5.0,
+        "gain_scale_nm": 30.0,
+    }
     assert assist["terms"]["hei"]["name"] == "assist" and assist["terms"]["hei"]["form"] == "exponential"
     assert none["terms"]["hei"] == {"name": "none", "weight": 0.0}
     td = keys.synthetic_step(16, num_arm_joints=6)
@@ -383,10 +463,13 @@ def test_conf_files_validate_at_startup(compose):
 # ------------------------------------------------------------------------ plug-ins, errors
 def test_composer_product_and_plugins():
     td = make_td(**HAND)
-    cfg = {"combine": "product", "terms": {
-        "mine": {"_target_": "tests.plugins.my_reward.MyTerm", "scale": 2.0, "weight": 2.0},
-        "vel": {"name": "vel", "weight": 0.5},
-    }}
+    cfg = {
+        "combine": "product",
+        "terms": {
+            "mine": {"_target_": "tests.plugins.my_reward.MyTerm", "scale": 2.0, "weight": 2.0},
+            "vel": {"name": "vel", "weight": 0.5},
+        },
+    }
     total, parts = R.RewardComposer.from_config(cfg)(td)
     close(parts["mine"], [2.6, 2.0, 2.4])
     close(total[:, 0], [2.6**2, 2.0**2 * VEL[1] ** 0.5, 2.4**2])
@@ -396,43 +479,71 @@ def test_composer_product_and_plugins():
     close(total[:, 0], [-3 * 0.05, -3 * 0.5, 0.0])
 
 
-@pytest.mark.parametrize("cfg, message", [
-    ({"terms": {"g": {"name": "gaitt"}}}, r"unknown reward 'gaitt'; registered: .*arm, assist.*gait.*hei"),
-    ({"terms": {"g": {"name": "step", "sigma_step": 1.0}}},
-     r"reward.terms.g: unknown option 'sigma_step' for StepReward; allowed: k_step, margin_frac, miss_floor"),
-    ({"terms": {"g": {"name": "gait", "sigma_vel": 3.162}}}, r"unknown option 'sigma_vel'.*k_vel"),
-    ({"terms": {"g": {"name": "head", "lambda_r": 0.018}}}, r"unknown option 'lambda_r'.*lambda_rot"),
-    ({"terms": {"g": {"_target_": "tests.plugins.my_reward.MyTerm", "scal": 1.0}}}, r"unknown option 'scal'"),
-    ({"terms": {"g": {"_target_": "tests.plugins.nothere.X"}}}, r"cannot be imported"),
-    ({"terms": {"g": {"weight": 1.0}}}, r"needs 'name'"),
-    ({"terms": {"g": {"name": "step", "weight": float("nan")}}}, r"weight=nan is not allowed"),
-    ({"terms": {"g": "step"}, "curriculum": {"arm": {"start": 0.1, "from_iter": 0, "to_iter": 1}}},
-     r"curriculum.arm is not a term"),
-    ({"terms": {"g": "step"}, "curriculum": {"g": {"start": 0.1, "from_iter": 5, "to_iter": 1}}},
-     r"from_iter=5, to_iter=1"),
-    ({"terms": {"g": "step"}, "curriculum": {"g": {"start": 0.1, "from": 0, "to_iter": 1}}},
-     r"curriculum.g: unknown option 'from'"),
-    ({"terms": {"g": "step"}, "combine": "max"}, r"combine='max'"),
-    ({"terms": {"g": "step"}, "scale": 2}, r"reward: unknown option 'scale'"),
-    ({"terms": {"g": {"name": "step", "k_step": -1.0}}}, r"reward.step.k_step=-1.0 is not allowed; allowed"),
-    ({"terms": {"g": {"name": "gait", "k_vel": -10.0}}}, r"reward.vel.k_vel=-10.0 is not allowed"),
-    ({"terms": {"g": {"name": "head", "k_head": 0.0}}}, r"reward.head.k_head=0.0 is not allowed"),
-    ({"terms": {"g": {"name": "sway", "k_sway": -1.5}}}, r"reward.sway.k_sway=-1.5 is not allowed"),
-    ({"terms": {"g": {"name": "arm", "k_arm": -10.0}}}, r"reward.arm.k_arm=-10.0 is not allowed"),
-    ({"terms": {"g": {"name": "energy", "k_energy": -0.2}}}, r"k_energy=-0.2.*allowed: >= 0"),
-    ({"terms": {"g": {"name": "hei", "z_scale": -5.0}}}, r"reward.hei.z_scale=-5.0 is not allowed"),
-    ({"terms": {"g": {"name": "assist", "gain_scale_nm": 0.0}}}, r"reward.assist.gain_scale_nm=0.0"),
-    ({"terms": {"g": {"name": "hei", "form": "mult"}}},
-     r"reward.hei.form='mult' is not allowed; allowed: multiplicative, additive"),
-    ({"terms": {"g": {"name": "assist", "form": "additive"}}},
-     r"reward.assist.form='additive' is not allowed; allowed: exponential, linear"),
-    ({"terms": {"g": {"name": "energy", "curve": "cubic"}}}, r"curve='cubic' is not allowed; allowed: lin"),
-    ({"terms": {"g": {"name": "step", "mismatch_factor": 1.5}}}, r"mismatch_factor=1.5"),
-    ({"terms": {"g": {"name": "vel", "dead_band_frac": -0.1}}}, r"dead_band_frac=-0.1"),
-    ({"terms": {"g": {"name": "arm", "floor": 0.95}}}, r"floor=0.95, cap=0.9 are not allowed"),
-    ({"terms": {"g": {"name": "sway", "delta_spine": -3.0}}}, r"sway deltas .* are not allowed"),
-    ({"terms": {"g": {"name": "head", "lin_weights": [2.0, 0.5]}}}, r"lin_weights=\[2.0, 0.5\]"),
-])
+@pytest.mark.parametrize(
+    "cfg, message",
+    [
+        (
+            {"terms": {"g": {"name": "gaitt"}}},
+            r"unknown reward 'gaitt'; registered: .*arm, assist.*gait.*hei",
+        ),
+        (
+            {"terms": {"g": {"name": "step", "sigma_step": 1.0}}},
+            r"reward.terms.g: unknown option 'sigma_step' for StepReward; "
+            r"allowed: k_step, margin_frac, miss_floor",
+        ),
+        ({"terms": {"g": {"name": "gait", "sigma_vel": 3.162}}}, r"unknown option 'sigma_vel'.*k_vel"),
+        ({"terms": {"g": {"name": "head", "lambda_r": 0.018}}}, r"unknown option 'lambda_r'.*lambda_rot"),
+        (
+            {"terms": {"g": {"_target_": "tests.plugins.my_reward.MyTerm", "scal": 1.0}}},
+            r"unknown option 'scal'",
+        ),
+        ({"terms": {"g": {"_target_": "tests.plugins.nothere.X"}}}, r"cannot be imported"),
+        ({"terms": {"g": {"weight": 1.0}}}, r"needs 'name'"),
+        ({"terms": {"g": {"name": "step", "weight": float("nan")}}}, r"weight=nan is not allowed"),
+        (
+            {"terms": {"g": "step"}, "curriculum": {"arm": {"start": 0.1, "from_iter": 0, "to_iter": 1}}},
+            r"curriculum.arm is not a term",
+        ),
+        (
+            {"terms": {"g": "step"}, "curriculum": {"g": {"start": 0.1, "from_iter": 5, "to_iter": 1}}},
+            r"from_iter=5, to_iter=1",
+        ),
+        (
+            {"terms": {"g": "step"}, "curriculum": {"g": {"start": 0.1, "from": 0, "to_iter": 1}}},
+            r"curriculum.g: unknown option 'from'",
+        ),
+        ({"terms": {"g": "step"}, "combine": "max"}, r"combine='max'"),
+        ({"terms": {"g": "step"}, "scale": 2}, r"reward: unknown option 'scale'"),
+        (
+            {"terms": {"g": {"name": "step", "k_step": -1.0}}},
+            r"reward.step.k_step=-1.0 is not allowed; allowed",
+        ),
+        ({"terms": {"g": {"name": "gait", "k_vel": -10.0}}}, r"reward.vel.k_vel=-10.0 is not allowed"),
+        ({"terms": {"g": {"name": "head", "k_head": 0.0}}}, r"reward.head.k_head=0.0 is not allowed"),
+        ({"terms": {"g": {"name": "sway", "k_sway": -1.5}}}, r"reward.sway.k_sway=-1.5 is not allowed"),
+        ({"terms": {"g": {"name": "arm", "k_arm": -10.0}}}, r"reward.arm.k_arm=-10.0 is not allowed"),
+        ({"terms": {"g": {"name": "energy", "k_energy": -0.2}}}, r"k_energy=-0.2.*allowed: >= 0"),
+        ({"terms": {"g": {"name": "hei", "z_scale": -5.0}}}, r"reward.hei.z_scale=-5.0 is not allowed"),
+        ({"terms": {"g": {"name": "assist", "gain_scale_nm": 0.0}}}, r"reward.assist.gain_scale_nm=0.0"),
+        (
+            {"terms": {"g": {"name": "hei", "form": "mult"}}},
+            r"reward.hei.form='mult' is not allowed; allowed: multiplicative, additive",
+        ),
+        (
+            {"terms": {"g": {"name": "assist", "form": "additive"}}},
+            r"reward.assist.form='additive' is not allowed; allowed: exponential, linear",
+        ),
+        (
+            {"terms": {"g": {"name": "energy", "curve": "cubic"}}},
+            r"curve='cubic' is not allowed; allowed: lin",
+        ),
+        ({"terms": {"g": {"name": "step", "mismatch_factor": 1.5}}}, r"mismatch_factor=1.5"),
+        ({"terms": {"g": {"name": "vel", "dead_band_frac": -0.1}}}, r"dead_band_frac=-0.1"),
+        ({"terms": {"g": {"name": "arm", "floor": 0.95}}}, r"floor=0.95, cap=0.9 are not allowed"),
+        ({"terms": {"g": {"name": "sway", "delta_spine": -3.0}}}, r"sway deltas .* are not allowed"),
+        ({"terms": {"g": {"name": "head", "lin_weights": [2.0, 0.5]}}}, r"lin_weights=\[2.0, 0.5\]"),
+    ],
+)
 def test_config_errors_name_the_problem(cfg, message):
     with pytest.raises(ConfigError, match=message):
         R.RewardComposer.from_config(cfg)
@@ -444,8 +555,11 @@ def test_key_contract_check():
     del td["info", "exo_gain"]
     td["info", "mee_rate"] = torch.zeros(4, 2)
     td["info", "head_angle"] = torch.zeros(4, dtype=torch.float64)
-    with pytest.raises(KeyError, match=r"head_angle'\): dtype torch.float64, expected torch.float32.*"
-                                       r"mee_rate'\): shape \[4, 2\], expected \[N\].*exo_gain'\): missing"):
+    with pytest.raises(
+        KeyError,
+        match=r"head_angle'\): dtype torch.float64, expected torch.float32.*"
+        r"mee_rate'\): shape \[4, 2\], expected \[N\].*exo_gain'\): missing",
+    ):
         keys.check_step_td(td)
     with pytest.raises(KeyError, match=r"\('info', 'nope'\): not a documented key"):
         keys.check_step_td(td, [("info", "nope")])

@@ -19,25 +19,41 @@ def spring(**kw) -> RootSpring:
 
 
 def test_force_matches_the_hand_computed_servo():
-    s = spring(kp_lateral=1000.0, kp_vertical=2000.0, kv_linear=100.0, kv_forward=300.0, kp_rotation=500.0,
-               kv_rotation=50.0, episode_floor=1.0)
+    s = spring(
+        kp_lateral=1000.0,
+        kp_vertical=2000.0,
+        kv_linear=100.0,
+        kv_forward=300.0,
+        kp_rotation=500.0,
+        kv_rotation=50.0,
+        episode_floor=1.0,
+    )
     start = np.array([[0.0, 0.0, 0.9, *UPRIGHT], [1.0, 0.2, 0.9, *UPRIGHT]])
     s.reset(np.arange(2), start, np.array([1.2, 1.0]))
     # sim 0: moved 0.5 m forward (no forward spring), 0.1 m left, 0.05 m down; sim 1 pitched 0.2 rad
     half = 0.1
-    qpos = np.array([[0.5, 0.1, 0.85, *UPRIGHT],
-                     [1.0, 0.2, 0.9, math.cos(half), 0.0, math.sin(half), 0.0]])
+    qpos = np.array([[0.5, 0.1, 0.85, *UPRIGHT], [1.0, 0.2, 0.9, math.cos(half), 0.0, math.sin(half), 0.0]])
     qvel = np.array([[1.0, 0.2, -0.1, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.3, 0.0]])
     f = s.force(qpos, qvel, np.zeros(2))
-    np.testing.assert_allclose(f[0], [300.0 * (1.2 - 1.0), -1000.0 * 0.1 - 100.0 * 0.2,
-                                      2000.0 * 0.05 - 100.0 * (-0.1), 0.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(
+        f[0],
+        [300.0 * (1.2 - 1.0), -1000.0 * 0.1 - 100.0 * 0.2, 2000.0 * 0.05 - 100.0 * (-0.1), 0.0, 0.0, 0.0],
+        atol=1e-9,
+    )
     # rotation about the body y axis by 0.2 rad: torque -kp * 0.2 - kv * 0.3 about y (body frame)
     np.testing.assert_allclose(f[1], [0.0, 0.0, 0.0, 0.0, -500.0 * 0.2 - 50.0 * 0.3, 0.0], atol=1e-9)
 
 
 def test_strength_fades_within_an_episode_and_decays_across_training():
-    s = spring(episode_decay_s=4.0, episode_floor=0.25, decay=0.5, length_frac=0.7, min_interval=10,
-               off_below=200.0, kp_rotation=1000.0)
+    s = spring(
+        episode_decay_s=4.0,
+        episode_floor=0.25,
+        decay=0.5,
+        length_frac=0.7,
+        min_interval=10,
+        off_below=200.0,
+        kp_rotation=1000.0,
+    )
     t = np.array([0.0, 4.0])
     np.testing.assert_allclose(s.strength(t), [1.0, 0.25 + 0.75 * math.exp(-1.0)])
     horizon = 20.0
@@ -54,12 +70,15 @@ def test_strength_fades_within_an_episode_and_decays_across_training():
     assert fresh.level == 0.0 and fresh.last_decay == 21
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"name": "root_sprin"}, r"unknown root assist 'root_sprin'; registered: .*none.*root_spring"),
-    ({"name": "root_spring", "decay": 1.5}, r"assist.decay=1.5 is not allowed; allowed: \(0, 1\)"),
-    ({"name": "root_spring", "kp_lateral": -1.0}, r"assist.kp_lateral=-1.0"),
-    ({"name": "root_spring", "stiffness": 3.0}, r"assist: .*stiffness"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"name": "root_sprin"}, r"unknown root assist 'root_sprin'; registered: .*none.*root_spring"),
+        ({"name": "root_spring", "decay": 1.5}, r"assist.decay=1.5 is not allowed; allowed: \(0, 1\)"),
+        ({"name": "root_spring", "kp_lateral": -1.0}, r"assist.kp_lateral=-1.0"),
+        ({"name": "root_spring", "stiffness": 3.0}, r"assist: .*stiffness"),
+    ],
+)
 def test_bad_assist_configs_fail_naming_the_value(spec, message):
     with pytest.raises(ConfigError, match=message):
         make_root_assist(spec, 2)
@@ -70,9 +89,18 @@ def test_assist_holds_the_pelvis_in_the_env(compose):
     from exoplore.learn.training_env import make_training_env
 
     def drift(assist: str) -> float:
-        cfg = compose(["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque",
-                       f"assist={assist}", "assist.episode_floor=1.0"] if assist != "none" else
-                      ["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque"])
+        cfg = compose(
+            [
+                "experiment=smoke",
+                "exo=none",
+                "env.physics_threads=1",
+                "env.actuation=torque",
+                f"assist={assist}",
+                "assist.episode_floor=1.0",
+            ]
+            if assist != "none"
+            else ["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque"]
+        )
         env = make_training_env(cfg, num_envs=2, seed=0)
         env.set_params(phase0=0.0, stride=1.0, cadence=1.0)
         td = env.reset()
@@ -108,8 +136,18 @@ def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
     from exoplore.learn.trainer import Trainer
     from exoplore.learn.training_env import make_training_env
 
-    cfg = compose(["experiment=smoke", "exo=none", "env.physics_threads=1", "assist=root_spring",
-                   "assist.length_frac=0.01", "assist.min_interval=1", "assist.decay=0.5", "logger=none"])
+    cfg = compose(
+        [
+            "experiment=smoke",
+            "exo=none",
+            "env.physics_threads=1",
+            "assist=root_spring",
+            "assist.length_frac=0.01",
+            "assist.min_interval=1",
+            "assist.decay=0.5",
+            "logger=none",
+        ]
+    )
     env = make_training_env(cfg)
     trainer = Trainer(cfg, env, tmp_path, progress=False)
     m1 = trainer.step()

@@ -39,17 +39,20 @@ def setup(tmp_path_factory):
     return cfg, make_generator(cfg, tmp_path_factory.mktemp("gen") / "generator.pt")
 
 
-SAMPLES = [dict(stride=1.0, cadence=1.0, kappa=5.0, delay=0.1),
-           dict(stride=0.8, cadence=1.2, kappa=0.0, delay=0.0),
-           dict(stride=1.2, cadence=0.9, kappa=12.0, delay=0.3)]
+SAMPLES = [
+    dict(stride=1.0, cadence=1.0, kappa=5.0, delay=0.1),
+    dict(stride=0.8, cadence=1.2, kappa=0.0, delay=0.0),
+    dict(stride=1.2, cadence=0.9, kappa=12.0, delay=0.3),
+]
 
 
 @pytest.fixture(scope="module")
 def result(setup):
     cfg, gen = setup
     # batch 2 over 3 samples: a full batch, then a short one
-    return rollout(gen, cfg, SAMPLES, options=OPTS, duration_s=1.5, batch_size=2, record_qpos=[2],
-                   progress=False)
+    return rollout(
+        gen, cfg, SAMPLES, options=OPTS, duration_s=1.5, batch_size=2, record_qpos=[2], progress=False
+    )
 
 
 def test_shapes_params_and_falls(setup, result):
@@ -103,8 +106,9 @@ def test_matches_a_manual_env_loop(setup):
 
 def test_deterministic_and_batch_independent(setup, result):
     cfg, gen = setup
-    again = rollout(gen, cfg, [SAMPLES[2], SAMPLES[0]], options=OPTS, duration_s=1.5, batch_size=2,
-                    progress=False)
+    again = rollout(
+        gen, cfg, [SAMPLES[2], SAMPLES[0]], options=OPTS, duration_s=1.5, batch_size=2, progress=False
+    )
     pairs = ((again.trajectories[0], result.trajectories[2]), (again.trajectories[1], result.trajectories[0]))
     for a, b in pairs:
         assert a.n_samples == b.n_samples

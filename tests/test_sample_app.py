@@ -36,8 +36,15 @@ def compose_sample(overrides):
 
 
 def _cmd(generator_path, run_dir, *extra):
-    return [sys.executable, str(ROOT / "sample.py"), f"generator={generator_path}", "n_samples=16", *TINY,
-            f"hydra.run.dir={run_dir}", *extra]
+    return [
+        sys.executable,
+        str(ROOT / "sample.py"),
+        f"generator={generator_path}",
+        "n_samples=16",
+        *TINY,
+        f"hydra.run.dir={run_dir}",
+        *extra,
+    ]
 
 
 def _env():
@@ -63,8 +70,14 @@ def _check_exact(dataset_dir: Path, n: int, seed: int = 42) -> None:
 def test_sigkill_then_resume_gives_exactly_n_unique_samples(generator_path, tmp_path):
     """A real ``sample.py`` killed (SIGKILL) after its first shard, then resumed with dataset_dir."""
     dataset = tmp_path / "run1" / "dataset"
-    proc = subprocess.Popen(_cmd(generator_path, tmp_path / "run1"), env=_env(), cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        _cmd(generator_path, tmp_path / "run1"),
+        env=_env(),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     while not list(dataset.glob("shard-*.npz")) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -72,8 +85,14 @@ def test_sigkill_then_resume_gives_exactly_n_unique_samples(generator_path, tmp_
     _, err = proc.communicate(timeout=30)
     n_before = done_indices(dataset).size
     assert 4 <= n_before < 16, (n_before, err[-2000:])  # killed mid-run, at least one whole shard
-    run = subprocess.run(_cmd(generator_path, tmp_path / "run2", f"dataset_dir={dataset}"), env=_env(),
-                         cwd=ROOT, capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        _cmd(generator_path, tmp_path / "run2", f"dataset_dir={dataset}"),
+        env=_env(),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stderr[-3000:]
     _check_exact(dataset, 16)
     summary = json.loads((tmp_path / "run2" / "summary.json").read_text())
@@ -89,8 +108,9 @@ class Interrupt(RuntimeError):
 
 
 def test_interrupted_in_process_run_resumes_with_the_real_rollout(generator_path, tmp_path):
-    cfg = compose_sample([f"generator={generator_path}", "n_samples=10", *TINY,
-                          f"dataset_dir={tmp_path / 'ds'}"])
+    cfg = compose_sample(
+        [f"generator={generator_path}", "n_samples=10", *TINY, f"dataset_dir={tmp_path / 'ds'}"]
+    )
     batches = []
 
     def stop_after_first(index):
@@ -117,17 +137,33 @@ def fake_rollout(generator, cfg, samples, options=None, env=None, progress=False
         fell, few = ki > 14.0, si < 0.4 and ki <= 14.0
         valid = not (fell or few)
         status = "fell" if fell else "too_few_cycles" if few else "ok"
-        measures.append(SimpleNamespace(cot_per_kg=2 + si + ki / 21 if valid else np.nan, valid=valid,
-                                        fell=fell, status=status, speed=0.9 * target_speed(si, ci),
-                                        n_cycles=10 if valid else 0, cot_cv=0.01 * si if valid else np.nan))
+        measures.append(
+            SimpleNamespace(
+                cot_per_kg=2 + si + ki / 21 if valid else np.nan,
+                valid=valid,
+                fell=fell,
+                status=status,
+                speed=0.9 * target_speed(si, ci),
+                n_cycles=10 if valid else 0,
+                cot_cv=0.01 * si if valid else np.nan,
+            )
+        )
         trajs.append(SimpleNamespace(n_samples=50, meta={"termination": "unstable" if fell else "completed"}))
     return SimpleNamespace(measures=measures, trajectories=trajs)
 
 
 def test_cot_rows_land_on_their_index_and_failures_are_counted_by_reason(generator_path, tmp_path):
     n = 40
-    cfg = compose_sample([f"generator={generator_path}", f"n_samples={n}", *TINY, "speed_column=measured",
-                          f"dataset_dir={tmp_path / 'ds'}", "env.num_envs=8"])
+    cfg = compose_sample(
+        [
+            f"generator={generator_path}",
+            f"n_samples={n}",
+            *TINY,
+            "speed_column=measured",
+            f"dataset_dir={tmp_path / 'ds'}",
+            "env.num_envs=8",
+        ]
+    )
     summary = app.run_sampling(cfg, tmp_path / "run", rollout_fn=fake_rollout)
     x = latin_hypercube(DEFAULT_BOUNDS, n, 42)
     stride, cadence, kappa = x[:, 0], x[:, 1], x[:, 2]
@@ -138,8 +174,9 @@ def test_cot_rows_land_on_their_index_and_failures_are_counted_by_reason(generat
     np.testing.assert_array_equal(data.columns["index"], np.flatnonzero(ok))
     np.testing.assert_allclose(data.cot, 2 + stride[ok] + kappa[ok] / 21)
     np.testing.assert_allclose(data.speed, 0.9 * target_speed(stride[ok], cadence[ok]))
-    assert summary["failures"] == {k: int(v) for k, v in (("unstable", fell.sum()),
-                                                           ("too_few_cycles", few.sum())) if v}
+    assert summary["failures"] == {
+        k: int(v) for k, v in (("unstable", fell.sum()), ("too_few_cycles", few.sum())) if v
+    }
     assert summary["n_failed"] == int((~ok).sum()) and summary["n_valid"] == int(ok.sum())
     status = read_status(tmp_path / "ds")
     np.testing.assert_allclose(status["cot_cv"][ok], 0.01 * stride[ok])
@@ -155,14 +192,17 @@ def test_a_status_file_without_its_shard_is_ignored(generator_path, tmp_path):
     assert app.dataset_counts(tmp_path, 8)["n_missing"] == 4
 
 
-@pytest.mark.parametrize(("overrides", "message"), [
-    (["bounds.kappa=[5,1]"], "inverted or empty range"),
-    (["n_samples=0"], "n_samples=0 is not allowed"),
-    (["method=sobol"], "method='sobol' is not allowed"),
-    (["+bounds.foo=[0,1]"], "unknown ['foo']"),
-    (["~bounds.delay"], "missing ['delay']"),
-    (["bounds.kappa=[-1,5]"], "bounds.kappa=[-1.0, 5.0] is not allowed"),
-])
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["bounds.kappa=[5,1]"], "inverted or empty range"),
+        (["n_samples=0"], "n_samples=0 is not allowed"),
+        (["method=sobol"], "method='sobol' is not allowed"),
+        (["+bounds.foo=[0,1]"], "unknown ['foo']"),
+        (["~bounds.delay"], "missing ['delay']"),
+        (["bounds.kappa=[-1,5]"], "bounds.kappa=[-1.0, 5.0] is not allowed"),
+    ],
+)
 def test_bad_settings_fail_before_any_rollout(generator_path, overrides, message):
     with pytest.raises(ValueError, match=r"is not allowed") as err:  # ConfigError, one line in the app
         compose_sample([f"generator={generator_path}", *overrides])

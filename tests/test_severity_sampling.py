@@ -33,8 +33,9 @@ def expected_probabilities(lengths: list[float]) -> list[float]:
 
 
 def make_sampler(mode: str = "adaptive", seed: int = 0) -> SeveritySampler:
-    return SeveritySampler(0.0, 1.0, mode=mode, bins=BINS, temperature=TEMPERATURE, uniform_mix=MIX,
-                           ema=EMA, seed=seed)
+    return SeveritySampler(
+        0.0, 1.0, mode=mode, bins=BINS, temperature=TEMPERATURE, uniform_mix=MIX, ema=EMA, seed=seed
+    )
 
 
 # ----------------------------------------------------------------------------- the sampler alone
@@ -80,8 +81,13 @@ class SeverityStubEnv(PointMassGaitEnv):
     records the true (severity, length) of each episode that ended. ``sampler_name`` / ``key``
     make it the start-phase stand-in (``phase0_sampler`` / ``phase0``)."""
 
-    def __init__(self, sampler: SeveritySampler, sampler_name: str = "severity_sampler",
-                 key: str = "severity", **kwargs) -> None:
+    def __init__(
+        self,
+        sampler: SeveritySampler,
+        sampler_name: str = "severity_sampler",
+        key: str = "severity",
+        **kwargs,
+    ) -> None:
         super().__init__(**kwargs)
         self.sampler, self.key = sampler, key
         self.sim = SimpleNamespace(params=SimpleNamespace(**{sampler_name: sampler}))
@@ -104,16 +110,28 @@ class SeverityStubEnv(PointMassGaitEnv):
         ended = (count >= length_of(self.severity)) | out["terminated"].squeeze(-1)
         self.finished.append((self.severity[ended].clone(), count[ended]))
         truncated = out["truncated"].squeeze(-1) & ~ended
-        out.update({"terminated": ended.unsqueeze(-1), "truncated": truncated.unsqueeze(-1),
-                    "done": (ended | truncated).unsqueeze(-1)})
+        out.update(
+            {
+                "terminated": ended.unsqueeze(-1),
+                "truncated": truncated.unsqueeze(-1),
+                "done": (ended | truncated).unsqueeze(-1),
+            }
+        )
         out["info", self.key] = self.severity.clone()
         return out
 
 
 def make_trainer(cfg, run_dir, mode: str = "adaptive", seed: int = 0, **stub) -> Trainer:
-    env = SeverityStubEnv(make_sampler(mode, seed), **stub, num_envs=int(cfg.env.num_envs),
-                          control_hz=int(cfg.env.control_hz), horizon_s=float(cfg.env.horizon_s),
-                          drift_limit=float("inf"), mcn_hidden=tuple(cfg.mcn.hidden), seed=int(cfg.seed))
+    env = SeverityStubEnv(
+        make_sampler(mode, seed),
+        **stub,
+        num_envs=int(cfg.env.num_envs),
+        control_hz=int(cfg.env.control_hz),
+        horizon_s=float(cfg.env.horizon_s),
+        drift_limit=float("inf"),
+        mcn_hidden=tuple(cfg.mcn.hidden),
+        seed=int(cfg.seed),
+    )
     return Trainer(cfg, env, run_dir, progress=False)
 
 
@@ -133,10 +151,11 @@ def test_trainer_feeds_the_sampler_and_logs_its_bins(compose, tmp_path):
     trainer.close()
     assert sampler.bin_seen.all()
     p = sampler.bin_probabilities()
-    assert p[BINS // 2:].sum() > p[:BINS // 2].sum() and p[-1] > p[0]  # short (severe) episodes win
+    assert p[BINS // 2 :].sum() > p[: BINS // 2].sum() and p[-1] > p[0]  # short (severe) episodes win
     assert [metrics[f"pathology/bin_p/{b}"] for b in range(BINS)] == pytest.approx(p.tolist())
     assert [metrics[f"pathology/bin_len/{b}"] for b in range(BINS)] == pytest.approx(
-        (sampler.bin_length / 50.0).tolist())
+        (sampler.bin_length / 50.0).tolist()
+    )
 
 
 def test_uniform_sampler_is_fed_but_not_logged_and_no_sampler_is_fine(compose, tmp_path):
@@ -189,8 +208,9 @@ def test_checkpoint_round_trips_the_sampler_state(compose, tmp_path):
 
 def test_one_iteration_on_the_real_gait_env_with_crouch(compose, tmp_path):
     """The real env's key contract: its sampler is found, fed the episodes' severities, checkpointed."""
-    cfg = compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1",
-                   "pathology=crouch"])
+    cfg = compose(
+        ["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1", "pathology=crouch"]
+    )
     trainer = Trainer(cfg, make_training_env(cfg), tmp_path, progress=False)
     sampler = trainer.severity_sampler
     assert sampler is trainer.base_env.sim.params.severity_sampler and sampler.mode == "adaptive"

@@ -31,8 +31,11 @@ def model_feet_human():
 
 def _actuators_on(model, joint):
     j = model.joint(joint).id
-    return [a for a in range(model.nu)
-            if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == j]
+    return [
+        a
+        for a in range(model.nu)
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == j
+    ]
 
 
 def test_80_muscles_driven_by_activation(bare_human):
@@ -90,9 +93,12 @@ def test_upper_body_segment_masses_are_de_leva_fractions(bare_human):
 
 def test_upper_body_is_torque_driven(exo_human):
     m = exo_human.model
-    motor_joints = {m.joint(m.actuator_trnid[a, 0]).name for a in range(m.nu)
-                    if m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
-                    and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT}
+    motor_joints = {
+        m.joint(m.actuator_trnid[a, 0]).name
+        for a in range(m.nu)
+        if m.actuator_gaintype[a] == mujoco.mjtGain.mjGAIN_FIXED
+        and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT
+    }
     assert motor_joints == set(UPPER_JOINTS) | {"hip_flexion_r", "hip_flexion_l"}
     assert len(UPPER_JOINTS) == 11
     for joint, a in zip(exo_human.upper_joint_names, exo_human.upper_actuators, strict=True):
@@ -140,7 +146,7 @@ def test_standing_pose_is_consistent_and_on_the_floor(which, request):
     # upright, facing +x, pelvis at a plausible height
     np.testing.assert_allclose(h.standing_qpos[3:7], [1, 0, 0, 0])
     pelvis = d.xmat[h.body_ids["pelvis"]].reshape(3, 3)
-    np.testing.assert_allclose(pelvis[:, 0], [1, 0, 0], atol=2e-3)   # anterior = +x
+    np.testing.assert_allclose(pelvis[:, 0], [1, 0, 0], atol=2e-3)  # anterior = +x
     np.testing.assert_allclose(pelvis[:, 2], [0, -1, 0], atol=2e-3)  # right = -y
     assert 0.85 < h.standing_qpos[2] < 1.05
     head_top = d.xpos[h.body_ids["head"], 2] + h.geometry.head_radius
@@ -167,8 +173,14 @@ def test_index_tables(exo_human):
     assert sorted(np.concatenate([h.indep_dofs, h.dep_dofs]).tolist()) == list(range(m.nv))
     assert h.indep_names[:6] == ("root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz")
     assert [h.indep_names[r] for r in h.leg_rows[:7]] == [
-        "hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_r", "ankle_angle_r",
-        "subtalar_angle_r", "mtp_angle_r"]
+        "hip_flexion_r",
+        "hip_adduction_r",
+        "hip_rotation_r",
+        "knee_angle_r",
+        "ankle_angle_r",
+        "subtalar_angle_r",
+        "mtp_angle_r",
+    ]
     assert [h.indep_names[r] for r in h.upper_rows] == list(UPPER_JOINTS)
     np.testing.assert_array_equal(h.indep_dofs[h.pd_rows], h.pd_dofs)
     # qpos <-> dof maps agree with MuJoCo's joint addresses

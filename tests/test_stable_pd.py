@@ -15,8 +15,14 @@ def random_problem(n=6, nv=7, seed=0):
     M = a @ a.transpose(0, 2, 1) + nv * np.eye(nv)  # SPD like a mass matrix
     kp = rng.uniform(30, 300, nv)
     kp[:2] = 0.0  # unactuated DoFs (e.g. part of a free root)
-    return (M, rng.normal(size=(n, nv)) * 10, rng.normal(size=(n, nv)), rng.normal(size=(n, nv)) * 0.1,
-            rng.normal(size=(n, nv)), kp)
+    return (
+        M,
+        rng.normal(size=(n, nv)) * 10,
+        rng.normal(size=(n, nv)),
+        rng.normal(size=(n, nv)) * 0.1,
+        rng.normal(size=(n, nv)),
+        kp,
+    )
 
 
 def test_batched_torque_matches_tan_2011_formula_per_sim():
@@ -40,8 +46,10 @@ def test_applied_torque_produces_the_predicted_acceleration():
     qdd = np.linalg.solve(M, (tau + tau_ext - bias)[..., None])[..., 0]
     np.testing.assert_allclose(tau, -kp * err - kv * (qvel + qdd * DT), rtol=1e-9, atol=1e-9)
     # tau_ext is optional and means zero.
-    np.testing.assert_allclose(StablePD(kp, kv, DT)(M, bias, qvel, err),
-                               StablePD(kp, kv, DT)(M, bias, qvel, err, np.zeros_like(bias)))
+    np.testing.assert_allclose(
+        StablePD(kp, kv, DT)(M, bias, qvel, err),
+        StablePD(kp, kv, DT)(M, bias, qvel, err, np.zeros_like(bias)),
+    )
 
 
 def test_input_errors_name_the_problem():
@@ -56,9 +64,21 @@ def test_input_errors_name_the_problem():
 
 
 def myolegs_names():
-    return ["hip_flexion_r", "hip_adduction_r", "hip_rotation_r", "knee_angle_translation2_r",
-            "knee_angle_r", "knee_angle_beta_rotation1_r", "ankle_angle_r", "subtalar_angle_r",
-            "mtp_angle_r", "lumbar_extension", "arm_flex_l", "elbow_flex_l", "root"]
+    return [
+        "hip_flexion_r",
+        "hip_adduction_r",
+        "hip_rotation_r",
+        "knee_angle_translation2_r",
+        "knee_angle_r",
+        "knee_angle_beta_rotation1_r",
+        "ankle_angle_r",
+        "subtalar_angle_r",
+        "mtp_angle_r",
+        "lumbar_extension",
+        "arm_flex_l",
+        "elbow_flex_l",
+        "root",
+    ]
 
 
 def test_gains_by_name_patterns():
@@ -154,8 +174,10 @@ def test_stable_pd_holds_myolegs_pose_at_paper_gains(tmp_path, monkeypatch):
 # update matrix of (e, v) has determinant ~ -kp dt / kv, so stable PD needs kv > kp dt.
 # kv = sqrt(2 kp) meets it up to kp = 2 / dt^2 = 5e5 at dt = 2 ms, 2000x the paper's largest
 # gain; above that pass a larger kv.
-@pytest.mark.parametrize("kp, kv, stable", [(1e2, None, True), (1e4, None, True), (2e5, None, True),
-                                            (1e6, None, False), (1e6, 2 * 1e6 * DT, True)])
+@pytest.mark.parametrize(
+    "kp, kv, stable",
+    [(1e2, None, True), (1e4, None, True), (2e5, None, True), (1e6, None, False), (1e6, 2 * 1e6 * DT, True)],
+)
 def test_stable_pd_on_a_pendulum_up_to_the_kv_bound(kp, kv, stable, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # keep MuJoCo's instability warnings out of the repository
     spec = mujoco.MjSpec()
@@ -166,16 +188,21 @@ def test_stable_pd_on_a_pendulum_up_to_the_kv_bound(kp, kv, stable, tmp_path, mo
     m = spec.compile()
     target = np.array([[0.5]])
     spd = StablePD(np.array([kp]), None if kv is None else np.array([kv]), DT)
-    err, datas = run_pd(m, target, lambda M, bias, qvel, qpos, known: spd(
-        M, bias, qvel, qpos + qvel * DT - target, known), seconds=1.0)
+    err, datas = run_pd(
+        m,
+        target,
+        lambda M, bias, qvel, qpos, known: spd(M, bias, qvel, qpos + qvel * DT - target, known),
+        seconds=1.0,
+    )
     if not stable:
         assert not (np.nanmax(err) < 10.0)
         return
     assert np.all(np.isfinite(err)) and err.max() <= 0.5 + 1e-9  # no overshoot past the start
     assert abs(datas[0].qpos[0] - 0.5) < 0.01
     if kp >= 1e4:  # explicit PD: sqrt(kp / I) dt >= 2 and kv dt / I >> 1 -> diverges
-        exp_err, _ = run_pd(m, target, lambda M, bias, qvel, qpos, known: -kp * (qpos - target)
-                            - spd.kv * qvel, seconds=0.2)
+        exp_err, _ = run_pd(
+            m, target, lambda M, bias, qvel, qpos, known: -kp * (qpos - target) - spd.kv * qvel, seconds=0.2
+        )
         assert not (np.nanmax(exp_err) < 10.0)
 
 
@@ -229,13 +256,21 @@ def test_sparse_path_equals_the_dense_lu_on_a_branching_tree():
     ref = spd(dense, bias, qvel, err, tau_ext)
     tau = spd.torque_csr(m, csr, bias, qvel, err, tau_ext)
     np.testing.assert_allclose(tau, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
-    np.testing.assert_allclose(spd.torque_csr(m, csr, bias, qvel, err), spd(dense, bias, qvel, err),
-                               rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+    np.testing.assert_allclose(
+        spd.torque_csr(m, csr, bias, qvel, err),
+        spd(dense, bias, qvel, err),
+        rtol=1e-10,
+        atol=1e-10 * np.abs(ref).max(),
+    )
     mask = np.zeros(7, bool)
     mask[[1, 4]] = True
     eye = np.where(mask[:, None, None], np.eye(m.nv), dense)
-    np.testing.assert_allclose(spd.torque_csr(m, csr, bias, qvel, err, tau_ext, identity=mask),
-                               spd(eye, bias, qvel, err, tau_ext), rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(
+        spd.torque_csr(m, csr, bias, qvel, err, tau_ext, identity=mask),
+        spd(eye, bias, qvel, err, tau_ext),
+        rtol=1e-10,
+        atol=1e-8,
+    )
     with pytest.raises(ValueError, match="M_csr has shape"):
         spd.torque_csr(m, csr[:, :-1], bias, qvel, err)
 
@@ -251,5 +286,6 @@ def test_sparse_path_falls_back_to_lu_for_an_indefinite_matrix(tmp_path, monkeyp
     kp[:6] = 0.0
     err = np.random.default_rng(7).normal(size=qvel.shape) * 0.1
     spd = StablePD(kp, None, DT)
-    np.testing.assert_allclose(spd.torque_csr(m, csr, bias, qvel, err), spd(dense, bias, qvel, err),
-                               rtol=1e-10, atol=1e-8)
+    np.testing.assert_allclose(
+        spd.torque_csr(m, csr, bias, qvel, err), spd(dense, bias, qvel, err), rtol=1e-10, atol=1e-8
+    )

@@ -30,8 +30,11 @@ def test_unknown_backend_is_refused(tmp_path):
 
 def test_wandb_offline_run_is_finished_on_disk(tmp_path, monkeypatch):
     monkeypatch.setenv("WANDB_SILENT", "true")
-    cfg = {"backend": "wandb", "log_every": 1,
-           "wandb": {"project": "exoplore-test", "mode": "offline", "job_type": "train"}}
+    cfg = {
+        "backend": "wandb",
+        "log_every": 1,
+        "wandb": {"project": "exoplore-test", "mode": "offline", "job_type": "train"},
+    }
     with Tracker(cfg, tmp_path, config={"seed": 3}, run_name="t", group="sweep1") as tr:
         tr.log({"reward": 0.5}, 1)
     runs = list((tmp_path / "wandb").glob("offline-run-*"))

@@ -29,9 +29,19 @@ torch.set_num_threads(1)
 REPO = Path(__file__).resolve().parents[1]
 CONF_DIR = REPO / "conf"
 # Test-size settings, explicit so they hold whatever the preset/defaults order of train.yaml.
-TINY = ["experiment=smoke", "logger=none", "env.num_envs=4", "ppo.frames_per_batch=128",
-        "ppo.minibatch_size=32", "ppo.epochs=2", "ppo.hidden=[32,32]", "mcn.hidden=[32,32]",
-        "mcn.epochs=1", "mcn.minibatch_size=32", "checkpoint_every=1"]
+TINY = [
+    "experiment=smoke",
+    "logger=none",
+    "env.num_envs=4",
+    "ppo.frames_per_batch=128",
+    "ppo.minibatch_size=32",
+    "ppo.epochs=2",
+    "ppo.hidden=[32,32]",
+    "mcn.hidden=[32,32]",
+    "mcn.epochs=1",
+    "mcn.minibatch_size=32",
+    "checkpoint_every=1",
+]
 
 
 def params(module):
@@ -56,10 +66,24 @@ def test_one_iteration_collects_trains_ppo_and_mcn(compose, tmp_path):
     assert changed(mcn0, trainer.mcn)  # the env's own MCN object, updated in place
     assert trainer.mcn is trainer.base_env.mcn
     assert trainer.posenet.normalizer.count == 128
-    for key in ("ppo/kl", "ppo/clip_fraction", "ppo/entropy", "ppo/explained_variance", "ppo/loss_critic",
-                "ppo/loss_objective", "ppo/kl_coef", "mcn/loss", "mcn/relative_torque_error",
-                "reward_terms/track", "reward_terms/upright", "reward_terms/effort", "train/reward",
-                "train/velocity_error", "time/env_steps_per_s", "curriculum/spread"):
+    for key in (
+        "ppo/kl",
+        "ppo/clip_fraction",
+        "ppo/entropy",
+        "ppo/explained_variance",
+        "ppo/loss_critic",
+        "ppo/loss_objective",
+        "ppo/kl_coef",
+        "mcn/loss",
+        "mcn/relative_torque_error",
+        "reward_terms/track",
+        "reward_terms/upright",
+        "reward_terms/effort",
+        "train/reward",
+        "train/velocity_error",
+        "time/env_steps_per_s",
+        "curriculum/spread",
+    ):
         assert key in metrics and math.isfinite(metrics[key]), key
     assert metrics["mcn/num_tuples"] == 128
     assert list_checkpoints(tmp_path / "checkpoints")[-1][0] == 1
@@ -96,9 +120,21 @@ def test_episode_length_in_seconds_and_velocity_error(compose, tmp_path):
 
 
 def test_ppo_improves_the_stand_in_task(compose, tmp_path):
-    cfg = compose(TINY + ["env.num_envs=16", "ppo.frames_per_batch=1024", "ppo.minibatch_size=256",
-                          "ppo.epochs=4", "ppo.lr=3e-3", "ppo.log_std=-0.5", "ppo.log_std_upper_body=-1.0",
-                          "env.horizon_s=2.0", "checkpoint_every=1000", "iterations=15"])
+    cfg = compose(
+        TINY
+        + [
+            "env.num_envs=16",
+            "ppo.frames_per_batch=1024",
+            "ppo.minibatch_size=256",
+            "ppo.epochs=4",
+            "ppo.lr=3e-3",
+            "ppo.log_std=-0.5",
+            "ppo.log_std_upper_body=-1.0",
+            "env.horizon_s=2.0",
+            "checkpoint_every=1000",
+            "iterations=15",
+        ]
+    )
     trainer = make_trainer(cfg, tmp_path)
     history = [trainer.step() for _ in range(15)]
     trainer.close()
@@ -110,9 +146,13 @@ def test_ppo_improves_the_stand_in_task(compose, tmp_path):
 
 
 def full_state(trainer):
-    return {"actor": trainer.posenet.actor.state_dict(), "critic": trainer.posenet.critic.state_dict(),
-            "mcn": trainer.mcn.state_dict(), "ppo": trainer.ppo.state_dict(),
-            "mcn_opt": trainer.mcn_trainer.optimizer.state_dict()}
+    return {
+        "actor": trainer.posenet.actor.state_dict(),
+        "critic": trainer.posenet.critic.state_dict(),
+        "mcn": trainer.mcn.state_dict(),
+        "ppo": trainer.ppo.state_dict(),
+        "mcn_opt": trainer.mcn_trainer.optimizer.state_dict(),
+    }
 
 
 def assert_same(a, b, path="state"):
@@ -185,8 +225,10 @@ def test_init_from_starts_a_new_run_from_another_runs_networks(compose, tmp_path
     assert meta["iteration"] == 1
     assert meta["init_from"]["iteration"] == 2 and meta["init_from"]["frames"] == 256
     # the run's own checkpoint wins over init_from when it is continued, and keeps the record
-    again = make_trainer(compose(TINY + ["iterations=2", "ppo.lr=3e-4", "seed=5",
-                                         f"init_from={tmp_path / 'src'}"]), tmp_path / "dst")
+    again = make_trainer(
+        compose(TINY + ["iterations=2", "ppo.lr=3e-4", "seed=5", f"init_from={tmp_path / 'src'}"]),
+        tmp_path / "dst",
+    )
     assert again.iteration == 1 and again.init_source["iteration"] == 2
     again.close()
 
@@ -202,8 +244,11 @@ def test_init_from_bad_sources_fail_with_the_key(compose, tmp_path):
 
 
 def test_frames_per_batch_must_be_a_multiple_of_num_envs(compose, tmp_path):
-    with pytest.raises(ValueError, match=r"ppo.frames_per_batch=130 is not allowed; allowed: a multiple of "
-                                         r"env.num_envs=4"):
+    with pytest.raises(
+        ValueError,
+        match=r"ppo.frames_per_batch=130 is not allowed; allowed: a multiple of "
+        r"env.num_envs=4",
+    ):
         make_trainer(compose(TINY + ["ppo.frames_per_batch=130", "ppo.minibatch_size=10"]), tmp_path)
 
 
@@ -238,8 +283,14 @@ def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
     scalars = tmp_path / "logs" / "scalars"
     rows = (scalars / "train" / "reward.csv").read_text().split()
     assert [r.split(",")[0] for r in rows] == ["1", "2"]  # one row per iteration, step = iteration
-    for name in ("ppo/kl", "ppo/clip_fraction", "ppo/explained_variance", "mcn/loss", "reward_terms/track",
-                 "time/env_steps_per_s"):
+    for name in (
+        "ppo/kl",
+        "ppo/clip_fraction",
+        "ppo/explained_variance",
+        "mcn/loss",
+        "reward_terms/track",
+        "time/env_steps_per_s",
+    ):
         assert (scalars / f"{name}.csv").is_file(), name
     assert [s for s, _ in list_checkpoints(tmp_path / "checkpoints")] == [1, 2]
     # a second run in the same dir continues from its checkpoints (here: already done, nothing logged)
@@ -249,14 +300,19 @@ def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
 
 
 def _self_before_experiment() -> bool:
-    names = [next(iter(d)) if isinstance(d, dict) else d
-             for d in yaml.safe_load((CONF_DIR / "train.yaml").read_text())["defaults"]]
+    names = [
+        next(iter(d)) if isinstance(d, dict) else d
+        for d in yaml.safe_load((CONF_DIR / "train.yaml").read_text())["defaults"]
+    ]
     return names.index("_self_") < names.index("optional experiment")
 
 
-@pytest.mark.xfail(not _self_before_experiment(), strict=True,
-                   reason="conf/train.yaml lists _self_ after the experiment preset, so train.yaml's own "
-                          "iterations/checkpoint_every/experiment_name win over experiment=smoke")
+@pytest.mark.xfail(
+    not _self_before_experiment(),
+    strict=True,
+    reason="conf/train.yaml lists _self_ after the experiment preset, so train.yaml's own "
+    "iterations/checkpoint_every/experiment_name win over experiment=smoke",
+)
 def test_smoke_preset_sets_its_iterations(compose):
     cfg = compose(["experiment=smoke"])
     assert (cfg.iterations, cfg.checkpoint_every, cfg.experiment_name) == (3, 1, "smoke")
@@ -287,8 +343,13 @@ KILL_SCRIPT = textwrap.dedent("""
 def train_then_signal(run_dir: Path, overrides: list[str], ready, signum: int) -> subprocess.Popen:
     """Train in a subprocess until ``ready()``, send it ``signum``, wait for it to end."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(run_dir), *overrides],
-                            cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILL_SCRIPT, str(CONF_DIR), str(run_dir), *overrides],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.time() + 60
     try:
         while time.time() < deadline and not ready():
@@ -304,8 +365,12 @@ def train_then_signal(run_dir: Path, overrides: list[str], ready, signum: int) -
 
 def test_kill_9_during_training_then_resume_continues_the_counter(compose, tmp_path):
     ckpts = tmp_path / "checkpoints"
-    proc = train_then_signal(tmp_path, TINY + ["iterations=100000"],
-                             lambda: any(s >= 3 for s, _ in list_checkpoints(ckpts)), signal.SIGKILL)
+    proc = train_then_signal(
+        tmp_path,
+        TINY + ["iterations=100000"],
+        lambda: any(s >= 3 for s, _ in list_checkpoints(ckpts)),
+        signal.SIGKILL,
+    )
     assert proc.returncode == -signal.SIGKILL
     latest = list_checkpoints(ckpts)[-1][0]
     assert latest >= 3
@@ -324,7 +389,7 @@ def test_sigterm_stops_after_the_iteration_with_a_checkpoint_and_the_export(comp
     three_rows = lambda: rows.exists() and len(rows.read_text().splitlines()) >= 3  # noqa: E731
     proc = train_then_signal(tmp_path, over, three_rows, signal.SIGTERM)
     assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
-    (step, _), = list_checkpoints(tmp_path / "checkpoints")
+    ((step, _),) = list_checkpoints(tmp_path / "checkpoints")
     assert step >= 2 and load_generator(tmp_path / "generator.pt").meta["iteration"] == step
 
 

@@ -46,8 +46,10 @@ print(json.dumps(out))
 
 def _gl_backend() -> str | None:
     """An offscreen backend that can make a MuJoCo context here, or None."""
-    probe = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); "
-             "r = mujoco.Renderer(m, 16, 16); r.render()")
+    probe = (
+        "import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco/>'); "
+        "r = mujoco.Renderer(m, 16, 16); r.render()"
+    )
     for backend in ("egl", "osmesa"):
         env = {**os.environ, "MUJOCO_GL": backend}
         run = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, timeout=60)
@@ -67,12 +69,20 @@ def test_frame_indices_resample_to_fps():
 def test_render_rollout_writes_non_blank_videos(tmp_path):
     backend = _gl_backend()
     if backend is None:
-        pytest.skip("no offscreen OpenGL backend: install libegl1 libegl-mesa0 libgl1-mesa-dri "
-                    "(MUJOCO_GL=egl) "
-                    "or libosmesa6 (MUJOCO_GL=osmesa)")
+        pytest.skip(
+            "no offscreen OpenGL backend: install libegl1 libegl-mesa0 libgl1-mesa-dri "
+            "(MUJOCO_GL=egl) "
+            "or libosmesa6 (MUJOCO_GL=osmesa)"
+        )
     env = {**os.environ, "MUJOCO_GL": backend, "PYTHONPATH": str(ROOT)}
-    run = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path / "clip")], env=env, capture_output=True,
-                         text=True, timeout=120, cwd=ROOT)
+    run = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(tmp_path / "clip")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     stats = json.loads(run.stdout.strip().splitlines()[-1])
     for ext in ("gif", "mp4"):

@@ -35,9 +35,13 @@ from exoplore.analysis.references import (
 )
 
 LABELS = {
-    "cot_per_kg": "CoT (J/kg/m)", "cot": "CoT (J/m)", "step_length": "step length (m)",
-    "cadence_hz": "cadence (steps/s)", "rms_moment": "RMS assist moment (N m)",
-    "mean_assist_power": "mean assistive power (W)", "mean_resist_power": "mean resistive power (W)",
+    "cot_per_kg": "CoT (J/kg/m)",
+    "cot": "CoT (J/m)",
+    "step_length": "step length (m)",
+    "cadence_hz": "cadence (steps/s)",
+    "rms_moment": "RMS assist moment (N m)",
+    "mean_assist_power": "mean assistive power (W)",
+    "mean_resist_power": "mean resistive power (W)",
 }
 
 
@@ -55,8 +59,9 @@ def _figure(n_panels: int, width: float = 4.0, height: float = 3.2) -> tuple[Fig
     return fig, list(axes)
 
 
-def _save(fig: Figure, png: Path, csv_path: Path, header: Sequence[str],
-          rows: list[Sequence]) -> dict[str, Path]:
+def _save(
+    fig: Figure, png: Path, csv_path: Path, header: Sequence[str], rows: list[Sequence]
+) -> dict[str, Path]:
     fig.savefig(png, dpi=130)
     with csv_path.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -69,9 +74,13 @@ def _as_array(x) -> np.ndarray:
     return np.asarray(x, dtype=float).ravel()
 
 
-def plot_speed_measures(conditions: Mapping[str, Mapping[str, Sequence[float]]], png: str | os.PathLike,
-                        variables: Sequence[str] = ("cot_per_kg", "step_length", "cadence_hz"),
-                        reference: SpeedReference | None = None, show_human: bool = True) -> dict[str, Path]:
+def plot_speed_measures(
+    conditions: Mapping[str, Mapping[str, Sequence[float]]],
+    png: str | os.PathLike,
+    variables: Sequence[str] = ("cot_per_kg", "step_length", "cadence_hz"),
+    reference: SpeedReference | None = None,
+    show_human: bool = True,
+) -> dict[str, Path]:
     """Speed vs each variable, one marker series per condition, with the human references.
 
     ``conditions[label]`` maps ``"speed"`` and each variable to per-sample arrays (e.g.
@@ -99,14 +108,16 @@ def plot_speed_measures(conditions: Mapping[str, Mapping[str, Sequence[float]]],
         if show_human and var in ("cot_per_kg",) and reference is None:
             grid = np.linspace(lo, hi, 60)
             ax.plot(grid, ralston_cot(grid), "k-", lw=1.2, label="human (Ralston 1958)")
-            rows += [[f"human: {RALSTON_SOURCE}", var, a, b]
-                     for a, b in zip(grid, ralston_cot(grid), strict=True)]
+            rows += [
+                [f"human: {RALSTON_SOURCE}", var, a, b] for a, b in zip(grid, ralston_cot(grid), strict=True)
+            ]
         elif show_human and var in ref.values:
             yerr = ref.sd.get(var)
             who = "human (Whittington & Thelen 2009)" if reference is None else "human"
             ax.errorbar(ref.speed, ref.values[var], yerr=yerr, fmt="ks", ms=5, capsize=3, label=who)
-            rows += [[f"human: {ref.source}", var, a, b]
-                     for a, b in zip(ref.speed, ref.values[var], strict=True)]
+            rows += [
+                [f"human: {ref.source}", var, a, b] for a, b in zip(ref.speed, ref.values[var], strict=True)
+            ]
         if show_human and var.startswith("cot"):
             ax.axvline(PWS_HUMAN, color="0.5", ls="--", lw=1, label=f"human PWS {PWS_HUMAN} m/s")
         ax.set_xlabel("walking speed (m/s)")
@@ -116,8 +127,9 @@ def plot_speed_measures(conditions: Mapping[str, Mapping[str, Sequence[float]]],
     return _save(fig, png_p, csv_p, ["series", "variable", "speed", "value"], rows)
 
 
-def plot_pws_curves(results: Mapping[str, object], png: str | os.PathLike,
-                    show_human: bool = True, ylabel: str = "CoT") -> dict[str, Path]:
+def plot_pws_curves(
+    results: Mapping[str, object], png: str | os.PathLike, show_human: bool = True, ylabel: str = "CoT"
+) -> dict[str, Path]:
     """Speed-CoT curves of several evalPWS results (:class:`~exoplore.analysis.pws.PWSResult`), PWS marked."""
     if not results:
         raise ValueError("plot_pws_curves needs at least one result")
@@ -134,8 +146,9 @@ def plot_pws_curves(results: Mapping[str, object], png: str | os.PathLike,
         grid = np.linspace(max(0.2, v.min()), v.max(), 60)
         ax.plot(grid, ralston_cot(grid), "k--", lw=1, label="human (Ralston 1958)")
         ax.axvline(PWS_HUMAN, color="0.5", ls=":", lw=1)
-        rows += [[f"human: {RALSTON_SOURCE}", "cot", a, b]
-                 for a, b in zip(grid, ralston_cot(grid), strict=True)]
+        rows += [
+            [f"human: {RALSTON_SOURCE}", "cot", a, b] for a, b in zip(grid, ralston_cot(grid), strict=True)
+        ]
         rows.append(["human PWS", "pws", PWS_HUMAN, float("nan")])
     ax.set_xlabel("walking speed (m/s)")
     ax.set_ylabel(ylabel)
@@ -144,10 +157,15 @@ def plot_pws_curves(results: Mapping[str, object], png: str | os.PathLike,
     return _save(fig, png_p, csv_p, ["series", "variable", "speed", "value"], rows)
 
 
-def plot_cycle_curves(sim: Mapping[str, np.ndarray], png: str | os.PathLike,
-                      reference: CycleReference | None = None, variables: Sequence[str] | None = None,
-                      ylabel: str = "", scale: float = 1.0,
-                      max_cols: int = 4) -> dict[str, Path]:
+def plot_cycle_curves(
+    sim: Mapping[str, np.ndarray],
+    png: str | os.PathLike,
+    reference: CycleReference | None = None,
+    variables: Sequence[str] | None = None,
+    ylabel: str = "",
+    scale: float = 1.0,
+    max_cols: int = 4,
+) -> dict[str, Path]:
     """Gait-cycle curves: simulated mean +- sd over cycles, reference mean +- sd band.
 
     ``sim[var]`` is [C, n] (cycles x phase points) or [n]; ``scale`` multiplies the simulated and
@@ -195,29 +213,42 @@ def plot_cycle_curves(sim: Mapping[str, np.ndarray], png: str | os.PathLike,
         ax.set_xlabel("gait cycle (%)")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-    for ax in axes[len(names):]:
+    for ax in axes[len(names) :]:
         ax.set_visible(False)
     axes[0].legend(fontsize=7)
     return _save(fig, *_paths(png), header, np.stack(cols, axis=1).tolist())
 
 
-def plot_activation_heatmap(activations: np.ndarray, muscle_names: Sequence[str], png: str | os.PathLike,
-                            title: str = "muscle activation") -> dict[str, Path]:
+def plot_activation_heatmap(
+    activations: np.ndarray,
+    muscle_names: Sequence[str],
+    png: str | os.PathLike,
+    title: str = "muscle activation",
+) -> dict[str, Path]:
     """Muscles x gait-cycle heat map of the mean activation; ``activations`` is [n, M] or [C, n, M]."""
     a = np.asarray(activations, dtype=float)
     a = a.mean(axis=0) if a.ndim == 3 else a
     if a.ndim != 2 or a.shape[1] != len(muscle_names):
-        raise ValueError(f"activations must be [n, M] or [C, n, M] with M={len(muscle_names)} muscles, "
-                         f"got shape {np.shape(activations)}")
+        raise ValueError(
+            f"activations must be [n, M] or [C, n, M] with M={len(muscle_names)} muscles, "
+            f"got shape {np.shape(activations)}"
+        )
     n_points, n_muscles = a.shape
     phase = np.linspace(0.0, 100.0, n_points)
     png_p, csv_p = _paths(png)
     fig = Figure(figsize=(7.0, 1.2 + 0.17 * n_muscles), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    im = ax.imshow(a.T, aspect="auto", origin="upper", cmap="viridis", vmin=0.0,
-                   vmax=max(1e-9, float(a.max())), extent=(0.0, 100.0, n_muscles - 0.5, -0.5),
-                   interpolation="nearest")
+    im = ax.imshow(
+        a.T,
+        aspect="auto",
+        origin="upper",
+        cmap="viridis",
+        vmin=0.0,
+        vmax=max(1e-9, float(a.max())),
+        extent=(0.0, 100.0, n_muscles - 0.5, -0.5),
+        interpolation="nearest",
+    )
     ax.set_yticks(range(n_muscles), labels=list(muscle_names), fontsize=6)
     ax.set_xlabel("gait cycle (%)")
     ax.set_title(title, fontsize=9)
@@ -228,8 +259,11 @@ def plot_activation_heatmap(activations: np.ndarray, muscle_names: Sequence[str]
 HEI_VARIABLES = ("rms_moment", "mean_assist_power", "mean_resist_power")
 
 
-def plot_hei_vs_speed(conditions: Mapping[str, Mapping[str, Sequence[float]]], png: str | os.PathLike,
-                      reference: SpeedReference | None = None) -> dict[str, Path]:
+def plot_hei_vs_speed(
+    conditions: Mapping[str, Mapping[str, Sequence[float]]],
+    png: str | os.PathLike,
+    reference: SpeedReference | None = None,
+) -> dict[str, Path]:
     """RMS assist moment, mean assistive and resistive power vs speed, one line per reward condition.
 
     ``conditions[label]`` maps ``"speed"`` and the three variables to arrays (one value per speed,
@@ -256,11 +290,24 @@ def plot_hei_vs_speed(conditions: Mapping[str, Mapping[str, Sequence[float]]], p
     if reference is not None:
         for ax, var in zip(axes, HEI_VARIABLES, strict=True):
             if var in reference.values:
-                ax.errorbar(reference.speed, reference.values[var], yerr=reference.sd.get(var), fmt="ks--",
-                            ms=4, capsize=3, lw=1, label="human")
-        rows += [[f"human: {reference.source}", v,
-                  *(reference.values[k][i] if k in reference.values else float("nan") for k in HEI_VARIABLES)]
-                 for i, v in enumerate(reference.speed)]
+                ax.errorbar(
+                    reference.speed,
+                    reference.values[var],
+                    yerr=reference.sd.get(var),
+                    fmt="ks--",
+                    ms=4,
+                    capsize=3,
+                    lw=1,
+                    label="human",
+                )
+        rows += [
+            [
+                f"human: {reference.source}",
+                v,
+                *(reference.values[k][i] if k in reference.values else float("nan") for k in HEI_VARIABLES),
+            ]
+            for i, v in enumerate(reference.speed)
+        ]
     for ax, var in zip(axes, HEI_VARIABLES, strict=True):
         ax.set_xlabel("walking speed (m/s)")
         ax.set_ylabel(LABELS[var])
@@ -269,8 +316,12 @@ def plot_hei_vs_speed(conditions: Mapping[str, Mapping[str, Sequence[float]]], p
     return _save(fig, png_p, csv_p, ["condition", "speed", *HEI_VARIABLES], rows)
 
 
-def plot_pws_selection(pairs: Sequence[Mapping], png: str | os.PathLike, v_real: float = PWS_HUMAN,
-                       selected: tuple[float, float] | None = None) -> dict[str, Path]:
+def plot_pws_selection(
+    pairs: Sequence[Mapping],
+    png: str | os.PathLike,
+    v_real: float = PWS_HUMAN,
+    selected: tuple[float, float] | None = None,
+) -> dict[str, Path]:
     """Simulated PWS vs alpha, one line per beta (+- sd over seeds), the human PWS as a dashed line."""
     if not pairs:
         raise ValueError("plot_pws_selection needs at least one (alpha, beta) row")
@@ -278,8 +329,15 @@ def plot_pws_selection(pairs: Sequence[Mapping], png: str | os.PathLike, v_real:
     fig, (ax,) = _figure(1, width=4.8, height=3.4)
     for beta in sorted({p["beta"] for p in pairs}):
         rs = sorted((p for p in pairs if p["beta"] == beta), key=lambda p: p["alpha"])
-        ax.errorbar([p["alpha"] for p in rs], [p["pws_mean"] for p in rs], yerr=[p["pws_sd"] for p in rs],
-                    fmt="-o", ms=4, capsize=3, label=f"beta = {beta:g}")
+        ax.errorbar(
+            [p["alpha"] for p in rs],
+            [p["pws_mean"] for p in rs],
+            yerr=[p["pws_sd"] for p in rs],
+            fmt="-o",
+            ms=4,
+            capsize=3,
+            label=f"beta = {beta:g}",
+        )
     ax.axhline(v_real, color="k", ls="--", lw=1, label=f"human PWS {v_real} m/s")
     if selected is not None:
         best = [p for p in pairs if (p["alpha"], p["beta"]) == tuple(selected)]

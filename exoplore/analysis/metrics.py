@@ -47,7 +47,7 @@ def pearson_r(sim, exp) -> np.ndarray | float:
     """Pearson correlation coefficient along the last axis."""
     s, e = _pair(sim, exp)
     sc, ec = s - s.mean(axis=-1, keepdims=True), e - e.mean(axis=-1, keepdims=True)
-    den = np.sqrt((sc ** 2).sum(axis=-1) * (ec ** 2).sum(axis=-1))
+    den = np.sqrt((sc**2).sum(axis=-1) * (ec**2).sum(axis=-1))
     if np.any(den == 0):
         raise ValueError("a constant curve has no correlation (zero variance)")
     out = (sc * ec).sum(axis=-1) / den

@@ -83,8 +83,9 @@ def lower_envelope_index(speed: np.ndarray, cot: np.ndarray, bin_width: float | 
     return first[np.argsort(speed[first], kind="stable")]
 
 
-def lower_envelope(speed: np.ndarray, cot: np.ndarray,
-                   bin_width: float | None) -> tuple[np.ndarray, np.ndarray]:
+def lower_envelope(
+    speed: np.ndarray, cot: np.ndarray, bin_width: float | None
+) -> tuple[np.ndarray, np.ndarray]:
     """Lowest-CoT point per speed bin (bins of ``bin_width`` from 0), sorted by speed."""
     speed, cot = np.asarray(speed, float), np.asarray(cot, float)
     idx = lower_envelope_index(speed, cot, bin_width)
@@ -101,7 +102,7 @@ def _fit_minimum(v: np.ndarray, c: np.ndarray, method: str) -> tuple[float, floa
             raise PWSFitError(f"quadratic fit opens downward (c2={c2:.3g}); no minimum")
         v_star = -c1 / (2 * c2)
         fit = {"c0": float(c0), "c1": float(c1), "c2": float(c2)}
-        value = c0 + c1 * v_star + c2 * v_star ** 2
+        value = c0 + c1 * v_star + c2 * v_star**2
     else:
         if len(v) < 2:
             raise PWSFitError(f"Ralston fit needs >= 2 curve points, got {len(v)}")
@@ -112,20 +113,23 @@ def _fit_minimum(v: np.ndarray, c: np.ndarray, method: str) -> tuple[float, floa
         fit = {"a": float(a), "b": float(b)}
         value = 2 * math.sqrt(a * b)
     if not lo <= v_star <= hi:
-        raise PWSFitError(f"{method} fit minimum at {v_star:.3f} m/s is outside the measured speeds "
-                          f"[{lo:.3f}, {hi:.3f}]")
+        raise PWSFitError(
+            f"{method} fit minimum at {v_star:.3f} m/s is outside the measured speeds [{lo:.3f}, {hi:.3f}]"
+        )
     return float(v_star), float(value), fit
 
 
-def eval_pws(step_length, step_frequency, cot, method: str = "argmin",
-             bin_width: float | None = 0.05) -> PWSResult:
+def eval_pws(
+    step_length, step_frequency, cot, method: str = "argmin", bin_width: float | None = 0.05
+) -> PWSResult:
     """evalPWS on measured points: arrays of equal shape; NaN/inf CoT (failed rollouts) are ignored."""
     if method not in METHODS:
         raise ValueError(f"method={method!r} is not allowed; allowed: {', '.join(METHODS)}")
     L, f, c = (np.asarray(a, dtype=float).ravel() for a in (step_length, step_frequency, cot))
     if not (L.shape == f.shape == c.shape):
-        raise ValueError(f"step_length, step_frequency, cot have {L.size}, {f.size}, {c.size} values; "
-                         "they must match")
+        raise ValueError(
+            f"step_length, step_frequency, cot have {L.size}, {f.size}, {c.size} values; they must match"
+        )
     ok = np.isfinite(c) & np.isfinite(L) & np.isfinite(f)
     if not ok.any():
         raise ValueError(f"no finite CoT among {c.size} points")
@@ -137,13 +141,26 @@ def eval_pws(step_length, step_frequency, cot, method: str = "argmin",
     pws, cot_min, fit = float(L[k] * f[k]), float(c[k]), None
     if method != "argmin":
         pws, cot_min, fit = _fit_minimum(curve_v, curve_c, method)
-    return PWSResult(pws=pws, cot_min=cot_min, step_length=float(L[k]), step_frequency=float(f[k]),
-                     method=method, curve_speed=curve_v, curve_cot=curve_c, step_lengths=L,
-                     step_frequencies=f, cots=c, n_invalid=int((~ok).sum()), bin_width=bin_width, fit=fit)
+    return PWSResult(
+        pws=pws,
+        cot_min=cot_min,
+        step_length=float(L[k]),
+        step_frequency=float(f[k]),
+        method=method,
+        curve_speed=curve_v,
+        curve_cot=curve_c,
+        step_lengths=L,
+        step_frequencies=f,
+        cots=c,
+        n_invalid=int((~ok).sum()),
+        bin_width=bin_width,
+        fit=fit,
+    )
 
 
-def eval_pws_grid(cot_fn: Callable[[np.ndarray, np.ndarray], np.ndarray], step_lengths, step_frequencies,
-                  **kwargs) -> PWSResult:
+def eval_pws_grid(
+    cot_fn: Callable[[np.ndarray, np.ndarray], np.ndarray], step_lengths, step_frequencies, **kwargs
+) -> PWSResult:
     """evalPWS over the grid step_lengths x step_frequencies; ``cot_fn(L, f)`` gets equal-shape arrays."""
     L, f = np.meshgrid(np.asarray(step_lengths, float), np.asarray(step_frequencies, float), indexing="ij")
     cot = np.asarray(cot_fn(L, f), dtype=float)
@@ -152,23 +169,33 @@ def eval_pws_grid(cot_fn: Callable[[np.ndarray, np.ndarray], np.ndarray], step_l
     return eval_pws(L, f, cot, **kwargs)
 
 
-def write_pws_json(path: str | os.PathLike, result: PWSResult, cot_unit: str = "J/kg/m",
-                   meta: dict | None = None) -> Path:
+def write_pws_json(
+    path: str | os.PathLike, result: PWSResult, cot_unit: str = "J/kg/m", meta: dict | None = None
+) -> Path:
     p = Path(path)
     if p.is_dir() or p.suffix != ".json":
         p = p / PWS_FILE
     p.parent.mkdir(parents=True, exist_ok=True)
     doc = {
-        "format": PWS_FORMAT, "version": PWS_VERSION, "pws": result.pws, "cot_min": result.cot_min,
-        "step_length": result.step_length, "step_frequency": result.step_frequency, "method": result.method,
-        "bin_width": result.bin_width, "n_points": int(result.cots.size), "n_invalid": result.n_invalid,
+        "format": PWS_FORMAT,
+        "version": PWS_VERSION,
+        "pws": result.pws,
+        "cot_min": result.cot_min,
+        "step_length": result.step_length,
+        "step_frequency": result.step_frequency,
+        "method": result.method,
+        "bin_width": result.bin_width,
+        "n_points": int(result.cots.size),
+        "n_invalid": result.n_invalid,
         "fit": result.fit,
-        "curve": [{"speed": float(v), "cot": float(c)} for v, c in zip(result.curve_speed, result.curve_cot,
-                                                                        strict=True)],
-        "points": [{"step_length": float(a), "step_frequency": float(b), "speed": float(a * b),
-                    "cot": float(c)}
-                   for a, b, c in zip(result.step_lengths, result.step_frequencies, result.cots,
-                                      strict=True)],
+        "curve": [
+            {"speed": float(v), "cot": float(c)}
+            for v, c in zip(result.curve_speed, result.curve_cot, strict=True)
+        ],
+        "points": [
+            {"step_length": float(a), "step_frequency": float(b), "speed": float(a * b), "cot": float(c)}
+            for a, b, c in zip(result.step_lengths, result.step_frequencies, result.cots, strict=True)
+        ],
         "units": {"pws": "m/s", "step_length": "m", "step_frequency": "steps/s", "cot": cot_unit},
         "meta": meta or {},
     }
@@ -208,8 +235,13 @@ def _natural_key(p: Path) -> list:
     return [(0, int(s), "") if s.isdigit() else (1, 0, s) for s in p.parts]  # job 10 after job 9
 
 
-def select_mee_params(multirun_dir: str | os.PathLike, v_real: float = PWS_HUMAN, result_name: str = PWS_FILE,
-                      alpha_key: str = "mee.alpha", beta_key: str = "mee.beta") -> MEESelection:
+def select_mee_params(
+    multirun_dir: str | os.PathLike,
+    v_real: float = PWS_HUMAN,
+    result_name: str = PWS_FILE,
+    alpha_key: str = "mee.alpha",
+    beta_key: str = "mee.beta",
+) -> MEESelection:
     """Algorithm 1 over finished Hydra jobs: the (alpha, beta) whose PWS is closest to ``v_real``."""
     root = Path(multirun_dir)
     if not root.is_dir():
@@ -224,8 +256,14 @@ def select_mee_params(multirun_dir: str | os.PathLike, v_real: float = PWS_HUMAN
         alpha, beta = OmegaConf.select(cfg, alpha_key), OmegaConf.select(cfg, beta_key)
         if not all(isinstance(x, (int, float)) for x in (alpha, beta)):
             raise ValueError(f"{cfg_path}: needs numeric {alpha_key} and {beta_key}, got {alpha!r}, {beta!r}")
-        row = {"job_dir": str(job.relative_to(root)), "alpha": float(alpha), "beta": float(beta),
-               "seed": OmegaConf.select(cfg, "seed"), "pws": float("nan"), "status": "ok"}
+        row = {
+            "job_dir": str(job.relative_to(root)),
+            "alpha": float(alpha),
+            "beta": float(beta),
+            "seed": OmegaConf.select(cfg, "seed"),
+            "pws": float("nan"),
+            "status": "ok",
+        }
         result = job / result_name
         if not result.is_file():
             row["status"] = f"missing {result_name}"
@@ -237,18 +275,34 @@ def select_mee_params(multirun_dir: str | os.PathLike, v_real: float = PWS_HUMAN
         jobs.append(row)
     ok = [j for j in jobs if j["status"] == "ok"]
     if not ok:
-        raise ValueError(f"no job under {root} has a valid {result_name}: "
-                         + "; ".join(f"{j['job_dir']}: {j['status']}" for j in jobs))
+        raise ValueError(
+            f"no job under {root} has a valid {result_name}: "
+            + "; ".join(f"{j['job_dir']}: {j['status']}" for j in jobs)
+        )
     pairs = []
     for key in sorted({(j["alpha"], j["beta"]) for j in ok}):
         vals = np.array([j["pws"] for j in ok if (j["alpha"], j["beta"]) == key])
         mean = float(vals.mean())
-        pairs.append({"alpha": key[0], "beta": key[1], "n_runs": int(vals.size), "pws_mean": mean,
-                      "pws_sd": float(vals.std(ddof=1)) if vals.size > 1 else 0.0,
-                      "abs_error": abs(mean - v_real)})
+        pairs.append(
+            {
+                "alpha": key[0],
+                "beta": key[1],
+                "n_runs": int(vals.size),
+                "pws_mean": mean,
+                "pws_sd": float(vals.std(ddof=1)) if vals.size > 1 else 0.0,
+                "abs_error": abs(mean - v_real),
+            }
+        )
     best = min(pairs, key=lambda r: r["abs_error"])  # first of equals in (alpha, beta) order
-    return MEESelection(alpha=best["alpha"], beta=best["beta"], pws=best["pws_mean"], error=best["abs_error"],
-                        v_real=v_real, pairs=pairs, jobs=jobs)
+    return MEESelection(
+        alpha=best["alpha"],
+        beta=best["beta"],
+        pws=best["pws_mean"],
+        error=best["abs_error"],
+        v_real=v_real,
+        pairs=pairs,
+        jobs=jobs,
+    )
 
 
 def write_selection(selection: MEESelection, out_dir: str | os.PathLike) -> dict[str, Path]:
@@ -260,10 +314,18 @@ def write_selection(selection: MEESelection, out_dir: str | os.PathLike) -> dict
     out.mkdir(parents=True, exist_ok=True)
     chosen = (selection.alpha, selection.beta)
     pairs = [{**r, "selected": (r["alpha"], r["beta"]) == chosen} for r in selection.pairs]
-    files = {"pairs": write_rows(out / "mee_selection.csv", pairs),
-             "jobs": write_rows(out / "mee_selection_jobs.csv", selection.jobs)}
-    files.update(plot_pws_selection(selection.pairs, out / "mee_selection_pws.png", v_real=selection.v_real,
-                                    selected=(selection.alpha, selection.beta)))
+    files = {
+        "pairs": write_rows(out / "mee_selection.csv", pairs),
+        "jobs": write_rows(out / "mee_selection_jobs.csv", selection.jobs),
+    }
+    files.update(
+        plot_pws_selection(
+            selection.pairs,
+            out / "mee_selection_pws.png",
+            v_real=selection.v_real,
+            selected=(selection.alpha, selection.beta),
+        )
+    )
     return files
 
 
@@ -295,10 +357,18 @@ def benefit_table(step_length, step_frequency, kappa, cot, delay=None, decimals:
     for key in np.unique(keys[ok], axis=0):
         g = ok & np.all(keys == key, axis=1)
         zero, assisted = g & (k == 0), g & (k > 0)
-        row = {"step_length": float(key[0]), "step_frequency": float(key[1]), "speed": float(key[0] * key[1]),
-               "cot0": float("nan"), "cot_assisted_min": float("nan"), "kappa_best": float("nan"),
-               "delay_best": float("nan"), "benefit": float("nan"), "normalized_benefit": float("nan"),
-               "status": "ok"}
+        row = {
+            "step_length": float(key[0]),
+            "step_frequency": float(key[1]),
+            "speed": float(key[0] * key[1]),
+            "cot0": float("nan"),
+            "cot_assisted_min": float("nan"),
+            "kappa_best": float("nan"),
+            "delay_best": float("nan"),
+            "benefit": float("nan"),
+            "normalized_benefit": float("nan"),
+            "status": "ok",
+        }
         if assisted.any():
             best = np.flatnonzero(assisted)[np.argmin(c[assisted])]
             row.update(cot_assisted_min=float(c[best]), kappa_best=float(k[best]), delay_best=float(d[best]))

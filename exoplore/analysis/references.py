@@ -55,7 +55,7 @@ PWS_HUMAN = 1.25  # m/s
 PWS_SOURCE = "Exo-plore (ICLR 2026), v_real of Algorithm 1"
 
 RALSTON_A = 29.0 * CAL / 60.0  # W/kg       (29 cal/kg/min)
-RALSTON_B = 0.0053 * CAL / 60.0 * 60.0 ** 2  # W s^2/(kg m^2)  (0.0053 cal/kg/min per (m/min)^2)
+RALSTON_B = 0.0053 * CAL / 60.0 * 60.0**2  # W s^2/(kg m^2)  (0.0053 cal/kg/min per (m/min)^2)
 RALSTON_SOURCE = "Ralston 1958, Int. Z. angew. Physiol. 17 (E/t = 29 + 0.0053 v^2 cal/kg/min, v in m/min)"
 
 WHITTINGTON_THELEN_2009 = {
@@ -129,11 +129,15 @@ class SpeedReference:
 def builtin_speed_reference() -> SpeedReference:
     """Whittington & Thelen step length / cadence with the Ralston CoT at the same speeds."""
     wt = WHITTINGTON_THELEN_2009
-    return SpeedReference(speed=wt["speed"].copy(),
-                          values={"step_length": wt["step_length"].copy(),
-                                  "cadence_hz": wt["cadence_hz"].copy(),
-                                  "cot_per_kg": ralston_cot(wt["speed"])},
-                          source=f"{WHITTINGTON_THELEN_SOURCE}; CoT: {RALSTON_SOURCE}")
+    return SpeedReference(
+        speed=wt["speed"].copy(),
+        values={
+            "step_length": wt["step_length"].copy(),
+            "cadence_hz": wt["cadence_hz"].copy(),
+            "cot_per_kg": ralston_cot(wt["speed"]),
+        },
+        source=f"{WHITTINGTON_THELEN_SOURCE}; CoT: {RALSTON_SOURCE}",
+    )
 
 
 CYCLE_REFERENCE_SOURCE = "MyoAssist normative walking kinematics (Fourier fit, REFERENCE sec. 12)"
@@ -157,8 +161,11 @@ def _read_table(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
     if not p.is_file():
         raise ReferenceFormatError(f"{p}: file not found")
     with p.open(newline="") as fh:
-        rows = [(n, r) for n, r in enumerate(csv.reader(fh), start=1)
-                if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")]
+        rows = [
+            (n, r)
+            for n, r in enumerate(csv.reader(fh), start=1)
+            if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+        ]
     if not rows:
         raise ReferenceFormatError(f"{p}: no header row")
     header = [c.strip() for c in rows[0][1]]
@@ -176,7 +183,8 @@ def _read_table(path: str | os.PathLike) -> tuple[list[str], np.ndarray]:
                 data[k, j] = float(cell)
             except ValueError:
                 raise ReferenceFormatError(
-                    f"{p}: line {line}, column {header[j]!r}: {cell!r} is not a number") from None
+                    f"{p}: line {line}, column {header[j]!r}: {cell!r} is not a number"
+                ) from None
             if not math.isfinite(data[k, j]):
                 raise ReferenceFormatError(f"{p}: line {line}, column {header[j]!r}: {cell!r} is not finite")
     if data.shape[0] == 0:
@@ -199,8 +207,9 @@ def _split_sd(p, header: list[str], reserved: set[str]) -> tuple[list[str], list
     return variables, sd_cols
 
 
-def load_cycle_csv(path: str | os.PathLike, n_points: int = 101, required: list[str] | None = None,
-                   source: str = "") -> CycleReference:
+def load_cycle_csv(
+    path: str | os.PathLike, n_points: int = 101, required: list[str] | None = None, source: str = ""
+) -> CycleReference:
     """Read a cycle table (module docstring); errors name the file, line and column."""
     header, data = _read_table(path)
     variables, sd_cols = _split_sd(path, header, {"phase"})
@@ -209,18 +218,22 @@ def load_cycle_csv(path: str | os.PathLike, n_points: int = 101, required: list[
     _check_required(path, variables, required)
     n_rows = data.shape[0]
     if n_rows % n_points:
-        raise ReferenceFormatError(f"{path}: {n_rows} data rows is not a multiple of {n_points} "
-                                   "points per cycle")
+        raise ReferenceFormatError(
+            f"{path}: {n_rows} data rows is not a multiple of {n_points} points per cycle"
+        )
     n_cycles = n_rows // n_points
     col = {h: data[:, j].reshape(n_cycles, n_points) for j, h in enumerate(header)}
     phase = np.linspace(0.0, 100.0, n_points)
     if "phase" in col and not np.allclose(col["phase"], phase[None, :], atol=1e-3):
         bad = int(np.argwhere(~np.isclose(col["phase"], phase[None, :], atol=1e-3))[0][0])
-        raise ReferenceFormatError(f"{path}: phase column of cycle {bad} does not read 0..100 in "
-                                   f"{n_points} equal steps")
+        raise ReferenceFormatError(
+            f"{path}: phase column of cycle {bad} does not read 0..100 in {n_points} equal steps"
+        )
     if sd_cols and n_cycles > 1:
-        raise ReferenceFormatError(f"{path}: _sd columns are only allowed with a single cycle; got "
-                                   f"{n_cycles} stacked cycles (their sd is computed)")
+        raise ReferenceFormatError(
+            f"{path}: _sd columns are only allowed with a single cycle; got "
+            f"{n_cycles} stacked cycles (their sd is computed)"
+        )
     mean = {v: col[v].mean(axis=0) for v in variables}
     if n_cycles > 1:
         sd = {v: col[v].std(axis=0, ddof=1) for v in variables}
@@ -232,8 +245,9 @@ def load_cycle_csv(path: str | os.PathLike, n_points: int = 101, required: list[
     return CycleReference(phase=phase, mean=mean, sd=sd, n_cycles=n_cycles, source=source or str(path))
 
 
-def load_speed_csv(path: str | os.PathLike, required: list[str] | None = None,
-                   source: str = "") -> SpeedReference:
+def load_speed_csv(
+    path: str | os.PathLike, required: list[str] | None = None, source: str = ""
+) -> SpeedReference:
     """Read a speed table (module docstring); rows are sorted by speed."""
     header, data = _read_table(path)
     if "speed" not in header:
@@ -244,5 +258,9 @@ def load_speed_csv(path: str | os.PathLike, required: list[str] | None = None,
     if np.any(col["speed"] <= 0):
         raise ReferenceFormatError(f"{path}: speed must be > 0 m/s, got min {col['speed'].min()}")
     order = np.argsort(col["speed"], kind="stable")
-    return SpeedReference(speed=col["speed"][order], values={v: col[v][order] for v in variables},
-                          sd={c[:-3]: col[c][order] for c in sd_cols}, source=source or str(path))
+    return SpeedReference(
+        speed=col["speed"][order],
+        values={v: col[v][order] for v in variables},
+        sd={c[:-3]: col[c][order] for c in sd_cols},
+        source=source or str(path),
+    )

@@ -72,16 +72,26 @@ def _renderer(model, width: int, height: int, fast: bool):
             f"cannot create an offscreen OpenGL context with MUJOCO_GL={backend}: {err}. Set MUJOCO_GL=egl "
             f"(packages {' '.join(APT_PACKAGES['egl'])}) or MUJOCO_GL=osmesa "
             f"({' '.join(APT_PACKAGES['osmesa'])})"
-            " before mujoco is imported") from err
+            " before mujoco is imported"
+        ) from err
     if fast:  # shadows and floor reflections cost ~7x on software GL (llvmpipe)
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
     return renderer
 
 
-def render_frames(model, qpos: np.ndarray, width: int = 640, height: int = 480, *, track_body: str = "pelvis",
-                  distance: float = 3.5, azimuth: float = 90.0, elevation: float = -10.0,
-                  fast: bool = True) -> np.ndarray:
+def render_frames(
+    model,
+    qpos: np.ndarray,
+    width: int = 640,
+    height: int = 480,
+    *,
+    track_body: str = "pelvis",
+    distance: float = 3.5,
+    azimuth: float = 90.0,
+    elevation: float = -10.0,
+    fast: bool = True,
+) -> np.ndarray:
     """RGB frames [F, height, width, 3] uint8 of the states ``qpos`` [F, nq] of ``model``.
 
     ``fast``: no shadows, reflections or multisampling (what makes software GL ~7x slower)."""
@@ -124,8 +134,16 @@ def write_video(frames: np.ndarray | Sequence[np.ndarray], path: str | os.PathLi
     suffix = p.suffix.lower()
     if suffix == ".mp4":
         frames = frames[:, : frames.shape[1] // 2 * 2, : frames.shape[2] // 2 * 2]  # yuv420p needs even sizes
-        iio.imwrite(p, frames, extension=".mp4", plugin="FFMPEG", fps=fps, codec="libx264",
-                    macro_block_size=1, pixelformat="yuv420p")
+        iio.imwrite(
+            p,
+            frames,
+            extension=".mp4",
+            plugin="FFMPEG",
+            fps=fps,
+            codec="libx264",
+            macro_block_size=1,
+            pixelformat="yuv420p",
+        )
     elif suffix == ".gif":
         iio.imwrite(p, frames, extension=".gif", plugin="pillow", duration=1000.0 / fps, loop=0)
     else:
@@ -133,9 +151,18 @@ def write_video(frames: np.ndarray | Sequence[np.ndarray], path: str | os.PathLi
     return p
 
 
-def render_rollout(model, qpos: np.ndarray, times: np.ndarray, path: str | os.PathLike, *, fps: float = 25,
-                   width: int = 640, height: int = 480, max_seconds: float | None = None,
-                   **camera) -> Path:
+def render_rollout(
+    model,
+    qpos: np.ndarray,
+    times: np.ndarray,
+    path: str | os.PathLike,
+    *,
+    fps: float = 25,
+    width: int = 640,
+    height: int = 480,
+    max_seconds: float | None = None,
+    **camera,
+) -> Path:
     """Replay a recorded rollout (``qpos`` [T, nq] at ``times`` [T]) to a video file."""
     qpos = np.asarray(qpos)
     if len(qpos) != len(times):

@@ -35,8 +35,18 @@ FAILED, USAGE = 1, 2
 # OSErrors that mean "the output cannot be written", not a bug
 DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EPERM, errno.EROFS})
 # Hydra flags that do not run the task (help, --cfg, ...) or run several (-m): no pre-check
-NO_PRECHECK_FLAGS = ("help", "hydra_help", "cfg", "info", "shell_completion", "multirun",
-                     "experimental_rerun", "config_path", "config_name", "config_dir")
+NO_PRECHECK_FLAGS = (
+    "help",
+    "hydra_help",
+    "cfg",
+    "info",
+    "shell_completion",
+    "multirun",
+    "experimental_rerun",
+    "config_path",
+    "config_name",
+    "config_dir",
+)
 T = TypeVar("T")
 
 
@@ -136,14 +146,19 @@ def check_writable(key: str, path: str | os.PathLike) -> Path:
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent
     check(probe.is_dir(), key, str(path), f"a directory that can be written ({probe} is not a directory)")
-    check(os.access(probe, os.W_OK | os.X_OK), key, str(path),
-          f"a directory that can be written ({probe} is not writable)")
+    check(
+        os.access(probe, os.W_OK | os.X_OK),
+        key,
+        str(path),
+        f"a directory that can be written ({probe} is not writable)",
+    )
     return target
 
 
 # ------------------------------------------------------------------------------ before Hydra runs
-def launch(main: Callable[[], Any], script: str, config_name: str,
-           validate: Callable[[Any], Any] | str | None = None) -> None:
+def launch(
+    main: Callable[[], Any], script: str, config_name: str, validate: Callable[[Any], Any] | str | None = None
+) -> None:
     """Run the Hydra app ``main`` (defined in ``script``) after checking its command line.
 
     ``validate`` may be ``"module:function"``, imported only once the command line composes, so
@@ -175,8 +190,9 @@ def plain_overrides(argv: list[str]) -> list[str] | None:
     return list(args.overrides)
 
 
-def precheck(conf_dir: Path, config_name: str, overrides: list[str],
-             validate: Callable[[Any], Any] | str | None) -> None:
+def precheck(
+    conf_dir: Path, config_name: str, overrides: list[str], validate: Callable[[Any], Any] | str | None
+) -> None:
     """Compose, check the run dir and validate, exiting with one line on the first problem."""
     from omegaconf import OmegaConf, open_dict
 

@@ -40,6 +40,7 @@ def run_dir() -> Path:
 def track(cfg: DictConfig, out: Path, job_type: str, metrics: Mapping[str, Any]) -> None:
     """Log an app's result once (step 0, keys ``<job_type>/<name>``; None values left out) to the
     configured tracker (``logger`` group)."""
-    with Tracker(cfg.logger, out, config=cfg, run_name=job_type, group=sweep_group(),
-                 job_type=job_type) as tr:
+    with Tracker(
+        cfg.logger, out, config=cfg, run_name=job_type, group=sweep_group(), job_type=job_type
+    ) as tr:
         tr.log({f"{job_type}/{k}": v for k, v in metrics.items() if v is not None}, step=0)

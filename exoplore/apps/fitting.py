@@ -23,6 +23,7 @@ from exoplore.registry import build
 if TYPE_CHECKING:
     from exoplore.optimize.surrogate import FitConfig
 
+
 @dataclass
 class SurrogateSchema:
     """The surrogate's architecture and fit settings (exoplore/optimize/surrogate.py)."""

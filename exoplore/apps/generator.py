@@ -58,15 +58,31 @@ class RolloutOptionsConfig:
         check(self.skip_cycles >= 0, "rollout.skip_cycles", self.skip_cycles, "an integer >= 0")
         check(self.n_cycles >= 1, "rollout.n_cycles", self.n_cycles, "an integer >= 1")
         check(self.extra_cycles >= 0, "rollout.extra_cycles", self.extra_cycles, "an integer >= 0")
-        check(self.duration_s is None or self.duration_s > 0, "rollout.duration_s", self.duration_s,
-              "> 0 s or null")
-        check(self.max_duration_dev is None or self.max_duration_dev > 0, "rollout.max_duration_dev",
-              self.max_duration_dev, "> 0 or null")
-        check(1 <= self.min_cycles <= self.n_cycles, "rollout.min_cycles", self.min_cycles,
-              f"an integer in [1, rollout.n_cycles={self.n_cycles}]")
+        check(
+            self.duration_s is None or self.duration_s > 0,
+            "rollout.duration_s",
+            self.duration_s,
+            "> 0 s or null",
+        )
+        check(
+            self.max_duration_dev is None or self.max_duration_dev > 0,
+            "rollout.max_duration_dev",
+            self.max_duration_dev,
+            "> 0 or null",
+        )
+        check(
+            1 <= self.min_cycles <= self.n_cycles,
+            "rollout.min_cycles",
+            self.min_cycles,
+            f"an integer in [1, rollout.n_cycles={self.n_cycles}]",
+        )
         check(0.0 <= self.phase0 < 1.0, "rollout.phase0", self.phase0, "[0, 1) cycles")
-        check(self.batch_size is None or self.batch_size >= 1, "rollout.batch_size", self.batch_size,
-              "an integer >= 1 or null")
+        check(
+            self.batch_size is None or self.batch_size >= 1,
+            "rollout.batch_size",
+            self.batch_size,
+            "an integer >= 1 or null",
+        )
 
 
 @dataclass
@@ -81,8 +97,12 @@ class GeneratorSimConfig(TrainConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         bad = [g for g in self.groups_from_app if g not in APP_GROUPS]
-        check(not bad, "groups_from_app", list(self.groups_from_app),
-              f"a list of {', '.join(APP_GROUPS)} (the others change what the policy sees)")
+        check(
+            not bad,
+            "groups_from_app",
+            list(self.groups_from_app),
+            f"a list of {', '.join(APP_GROUPS)} (the others change what the policy sees)",
+        )
 
 
 TRAIN_KEYS = tuple(f.name for f in dataclasses.fields(TrainConfig))
@@ -104,8 +124,10 @@ def validate_eval(cfg: DictConfig) -> Any:
     obj = OmegaConf.to_object(cfg)
     generator = getattr(obj, "generator", None)
     if generator is not None and not Path(generator).is_file():
-        raise ConfigError(f"generator={generator!r} is not a file; allowed: an exported generator "
-                          "(a training run's generator.pt)")
+        raise ConfigError(
+            f"generator={generator!r} is not a file; allowed: an exported generator "
+            "(a training run's generator.pt)"
+        )
     prepare(train_view(cfg))
     return obj
 
@@ -149,8 +171,9 @@ def simulation_config(cfg: DictConfig, generator) -> DictConfig:
     return sim
 
 
-def check_gait_inputs(cfg: DictConfig, generator: Any, sim: DictConfig,
-                      inputs: list[tuple[str, str, Any]]) -> list[str]:
+def check_gait_inputs(
+    cfg: DictConfig, generator: Any, sim: DictConfig, inputs: list[tuple[str, str, Any]]
+) -> list[str]:
     """``(input, key, value)`` against the generator's training ranges and the limits of ``sim``
     (exoplore/rollout/ranges.py); returns the warnings of allowed extrapolation."""
     from exoplore.rollout.ranges import check_inputs, generator_ranges

@@ -56,8 +56,12 @@ class SyntheticSchema:
         check_seed("dataset.synthetic.seed", self.seed)
         for key in ("noise", "outlier_fraction", "nan_fraction"):
             value = getattr(self, key)
-            check(value >= 0 and (key == "noise" or value < 1), f"dataset.synthetic.{key}", value,
-                  ">= 0" if key == "noise" else "[0, 1)")
+            check(
+                value >= 0 and (key == "noise" or value < 1),
+                f"dataset.synthetic.{key}",
+                value,
+                ">= 0" if key == "noise" else "[0, 1)",
+            )
 
 
 @dataclass
@@ -158,8 +162,10 @@ def check_dataset(
     conditions = dict(cfg.get("conditions") or {})
     needed = [n for n in data.input_names if n not in CONTROLS]
     if sorted(conditions) != sorted(needed):
-        raise ConfigError(f"conditions={conditions!r} is not allowed; allowed: a value for each non-control "
-                          f"input of the dataset ({needed or 'none'}), e.g. conditions={{severity: 0.2}}")
+        raise ConfigError(
+            f"conditions={conditions!r} is not allowed; allowed: a value for each non-control "
+            f"input of the dataset ({needed or 'none'}), e.g. conditions={{severity: 0.2}}"
+        )
 
 
 def check_speeds(speeds: Any, bounds: Mapping, key: str = "speeds") -> None:
@@ -246,15 +252,25 @@ def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
     return res
 
 
-def unassisted_cot(model: torch.nn.Module, res: SpeedSweepResult,
-                   conditions: Mapping[str, float]) -> np.ndarray:
+def unassisted_cot(
+    model: torch.nn.Module, res: SpeedSweepResult, conditions: Mapping[str, float]
+) -> np.ndarray:
     """The surrogate's CoT at each optimal gait with the exo off (kappa = delay = 0): the baseline
     of the metabolic reduction the optimum promises."""
-    columns = {"stride_ratio": res.stride_ratio, "cadence_ratio": res.cadence_ratio,
-               "kappa": np.zeros_like(res.kappa), "delay": np.zeros_like(res.delay)}
+    columns = {
+        "stride_ratio": res.stride_ratio,
+        "cadence_ratio": res.cadence_ratio,
+        "kappa": np.zeros_like(res.kappa),
+        "delay": np.zeros_like(res.delay),
+    }
     n = len(res.speeds)
-    x = np.stack([np.asarray(columns[k] if k in columns else np.full(n, float(conditions[k])), dtype=float)
-                  for k in model.input_names], axis=1)
+    x = np.stack(
+        [
+            np.asarray(columns[k] if k in columns else np.full(n, float(conditions[k])), dtype=float)
+            for k in model.input_names
+        ],
+        axis=1,
+    )
     return np.asarray(model.predict(x), dtype=float)
 
 
@@ -333,8 +349,15 @@ def save_fit(main: FitResult, data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig
     )
 
 
-def write_figures(main: FitResult, result: SpeedSweepResult, data: CoTDataset, speeds: np.ndarray,
-                  cfg: Mapping, fit_cfg: FitConfig, out_dir: Path) -> None:
+def write_figures(
+    main: FitResult,
+    result: SpeedSweepResult,
+    data: CoTDataset,
+    speeds: np.ndarray,
+    cfg: Mapping,
+    fit_cfg: FitConfig,
+    out_dir: Path,
+) -> None:
     """The raw data and surrogates with other gradient penalties at the optimal gait of one speed
     (landscape.png), and the optimum of each against speed (optimum_vs_speed.png)."""
     from exoplore.optimize.figures import (
@@ -398,8 +421,9 @@ def write_summary(main: FitResult, result: SpeedSweepResult, data: CoTDataset, o
 
 def run(cfg: DictConfig) -> dict:
     """The ``optimize.py`` app: every setting and the dataset checked, then the fit and the optimum."""
-    return run_checked(lambda: check_app(cfg),
-                       lambda checked: run_optimize(checked.settings, run_dir(), checked))
+    return run_checked(
+        lambda: check_app(cfg), lambda checked: run_optimize(checked.settings, run_dir(), checked)
+    )
 
 
 ConfigStore.instance().store(name="optimize_schema", node=OptimizeAppConfig)

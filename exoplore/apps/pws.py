@@ -86,13 +86,25 @@ class PWSAppConfig(GeneratorSimConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check((self.generator is None) != (self.select is None), "generator/select",
-              (self.generator, self.select), "exactly one of generator=PATH or select=MULTIRUN_DIR")
-        check(self.method in ("argmin", "quadratic", "ralston"), "method", self.method,
-              "'argmin', 'quadratic' or 'ralston'")
+        check(
+            (self.generator is None) != (self.select is None),
+            "generator/select",
+            (self.generator, self.select),
+            "exactly one of generator=PATH or select=MULTIRUN_DIR",
+        )
+        check(
+            self.method in ("argmin", "quadratic", "ralston"),
+            "method",
+            self.method,
+            "'argmin', 'quadratic' or 'ralston'",
+        )
         check(self.bin_width is None or self.bin_width > 0, "bin_width", self.bin_width, "> 0 m/s or null")
-        check(self.speed_from in ("commanded", "measured"), "speed_from", self.speed_from,
-              "'commanded' or 'measured'")
+        check(
+            self.speed_from in ("commanded", "measured"),
+            "speed_from",
+            self.speed_from,
+            "'commanded' or 'measured'",
+        )
         check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")
         check(self.kappa >= 0, "kappa", self.kappa, ">= 0 N m")
 
@@ -116,21 +128,33 @@ def pws_samples(cfg: DictConfig) -> list[dict]:
     """The stride x cadence grid as rollout samples (stride-major)."""
     strides = grid_axis(cfg.grid.stride_ratio, "stride_ratio")
     cadences = grid_axis(cfg.grid.cadence_ratio, "cadence_ratio")
-    return [{"stride": float(s), "cadence": float(c), "kappa": float(cfg.kappa), "delay": float(cfg.delay),
-             "severity": cfg.severity} for s in strides for c in cadences]
+    return [
+        {
+            "stride": float(s),
+            "cadence": float(c),
+            "kappa": float(cfg.kappa),
+            "delay": float(cfg.delay),
+            "severity": cfg.severity,
+        }
+        for s in strides
+        for c in cadences
+    ]
 
 
 def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
     """The (input, key, value) triples of the evalPWS grid and its exo setting."""
-    axes = [(name, f"grid.{key}", float(v))
-            for name, key in (("stride", "stride_ratio"), ("cadence", "cadence_ratio"))
-            for v in grid_axis(cfg.grid[key], key)]
+    axes = [
+        (name, f"grid.{key}", float(v))
+        for name, key in (("stride", "stride_ratio"), ("cadence", "cadence_ratio"))
+        for v in grid_axis(cfg.grid[key], key)
+    ]
     exo = [(k, k, cfg[k]) for k in ("kappa", "delay", "severity")]
     return [*axes, *exo]
 
 
-def write_speed_measures(result: RolloutResult, png: Path, bin_width: float | None,
-                         show_cot_human: bool = True) -> Path:
+def write_speed_measures(
+    result: RolloutResult, png: Path, bin_width: float | None, show_cot_human: bool = True
+) -> Path:
     """CoT, step length and cadence against the *measured* speed of every valid grid point, and of
     the lowest-CoT point per speed bin (the gait the CoT would choose), with the human references
     (Ralston's CoT only where the CoT is in joules; Whittington & Thelen's three points)."""
@@ -165,9 +189,14 @@ def grid_gait(cfg: DictConfig, result: RolloutResult) -> tuple[np.ndarray, np.nd
     return L, f, cot
 
 
-def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str | Path,
-                       rollout_fn: Callable[..., RolloutResult] | None = None, progress: bool = True,
-                       warnings: list[str] | None = None):
+def eval_generator_pws(
+    cfg: DictConfig,
+    generator_path: str | Path,
+    out_dir: str | Path,
+    rollout_fn: Callable[..., RolloutResult] | None = None,
+    progress: bool = True,
+    warnings: list[str] | None = None,
+):
     """evalPWS of one generator into ``out_dir`` (pws_points.csv, pws.json, figure); returns the
     :class:`~exoplore.analysis.PWSResult` or raises :class:`PWSFailed` (points still written).
     ``rollout_fn`` replaces :func:`~exoplore.rollout.runner.rollout`; ``warnings``: those of
@@ -180,27 +209,44 @@ def eval_generator_pws(cfg: DictConfig, generator_path: str | Path, out_dir: str
     out.mkdir(parents=True, exist_ok=True)
     generator = load_checked_generator(generator_path)
     sim = simulation_config(cfg, generator)
-    result = (rollout_fn or rollout)(generator, sim, pws_samples(cfg),
-                                     options=RolloutOptions.from_config(cfg.rollout), progress=progress)
+    result = (rollout_fn or rollout)(
+        generator, sim, pws_samples(cfg), options=RolloutOptions.from_config(cfg.rollout), progress=progress
+    )
     rows = measures_rows(result)
     write_rows(out / "pws_points.csv", rows)
     L, f, cot = grid_gait(cfg, result)
     counts = summarize(result.measures)
     if not np.isfinite(cot).any():
-        raise PWSFailed(f"evalPWS of {generator_path}: none of the {len(rows)} grid rollouts is valid "
-                        f"({counts['n_fell']} fell, {counts['n_too_few_cycles']} too few cycles, "
-                        f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}")
+        raise PWSFailed(
+            f"evalPWS of {generator_path}: none of the {len(rows)} grid rollouts is valid "
+            f"({counts['n_fell']} fell, {counts['n_too_few_cycles']} too few cycles, "
+            f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}"
+        )
     pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
     mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
     unit = cot_unit(mee["name"])
-    meta = {"generator": str(generator_path), "speed_from": cfg.speed_from, "kappa": float(cfg.kappa),
-            "delay": float(cfg.delay), "counts": counts, "rollout": OmegaConf.to_container(cfg.rollout),
-            "mee": mee, "warnings": list(warnings or [])}
+    meta = {
+        "generator": str(generator_path),
+        "speed_from": cfg.speed_from,
+        "kappa": float(cfg.kappa),
+        "delay": float(cfg.delay),
+        "counts": counts,
+        "rollout": OmegaConf.to_container(cfg.rollout),
+        "mee": mee,
+        "warnings": list(warnings or []),
+    }
     write_pws_json(out, pws, cot_unit=unit, meta=meta)
     if cfg.figures:
         write_pws_figures(cfg, result, pws, unit, out)
-    log.info("PWS %.3f m/s (CoT %.3f %s) from %d valid of %d points -> %s", pws.pws, pws.cot_min, unit,
-             int(np.isfinite(cot).sum()), cot.size, out)
+    log.info(
+        "PWS %.3f m/s (CoT %.3f %s) from %d valid of %d points -> %s",
+        pws.pws,
+        pws.cot_min,
+        unit,
+        int(np.isfinite(cot).sum()),
+        cot.size,
+        out,
+    )
     return pws
 
 
@@ -251,8 +297,13 @@ def check_pws(cfg: DictConfig) -> EvalPlan:
     return EvalPlan(samples=pws_samples(cfg), warnings=warnings)
 
 
-def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., RolloutResult] | None = None,
-            progress: bool = True, plan: EvalPlan | None = None) -> dict[str, Any]:
+def run_pws(
+    cfg: DictConfig,
+    out_dir: str | Path,
+    rollout_fn: Callable[..., RolloutResult] | None = None,
+    progress: bool = True,
+    plan: EvalPlan | None = None,
+) -> dict[str, Any]:
     """The work of ``pws.py`` (module docstring): one generator, or the selection over a multirun."""
     plan = plan or check_pws(cfg)
     if cfg.generator is not None:
@@ -263,8 +314,9 @@ def run_pws(cfg: DictConfig, out_dir: str | Path, rollout_fn: Callable[..., Roll
 def _pws_of_generator(cfg: DictConfig, out: Path, rollout_fn, progress: bool, plan: EvalPlan) -> dict:
     """``generator=PATH``: evalPWS into ``out`` (and beside the generator with write_beside_generator)."""
     try:
-        pws = eval_generator_pws(cfg, cfg.generator, out, rollout_fn, progress,
-                                 plan.warnings[str(cfg.generator)])
+        pws = eval_generator_pws(
+            cfg, cfg.generator, out, rollout_fn, progress, plan.warnings[str(cfg.generator)]
+        )
     except PWSFailed as err:
         fail(str(err))
     if cfg.write_beside_generator:
@@ -290,15 +342,35 @@ def _select(cfg: DictConfig, out: Path, rollout_fn, progress: bool, plan: EvalPl
     except ValueError as err:
         fail(f"pws select: {err}")
     files = write_selection(selection, out)
-    summary = {"alpha": selection.alpha, "beta": selection.beta, "pws": selection.pws,
-               "error": selection.error,
-               "v_real": selection.v_real, "evaluated": evaluated, "jobs": selection.jobs,
-               "files": {k: str(v) for k, v in files.items()}}
+    summary = {
+        "alpha": selection.alpha,
+        "beta": selection.beta,
+        "pws": selection.pws,
+        "error": selection.error,
+        "v_real": selection.v_real,
+        "evaluated": evaluated,
+        "jobs": selection.jobs,
+        "files": {k: str(v) for k, v in files.items()},
+    }
     (out / "selection.json").write_text(json.dumps(summary, indent=1, default=str))
-    track(cfg, out, "mee_selection", {"alpha": selection.alpha, "beta": selection.beta, "pws": selection.pws,
-                                      "abs_error": selection.error})
-    log.info("selected (alpha, beta) = (%s, %s): PWS %.3f m/s, |error| %.3f", selection.alpha, selection.beta,
-             selection.pws, selection.error)
+    track(
+        cfg,
+        out,
+        "mee_selection",
+        {
+            "alpha": selection.alpha,
+            "beta": selection.beta,
+            "pws": selection.pws,
+            "abs_error": selection.error,
+        },
+    )
+    log.info(
+        "selected (alpha, beta) = (%s, %s): PWS %.3f m/s, |error| %.3f",
+        selection.alpha,
+        selection.beta,
+        selection.pws,
+        selection.error,
+    )
     return summary
 
 

@@ -76,8 +76,10 @@ def check_sweeps(sweep_list: Sequence[str | Path]) -> list[str]:
     present = [Path(s) for s in sweep_list if str(s) not in missing]
     empty = [str(s) for s in present if not job_dirs(s) and not expected_jobs(s)]
     if len(empty) == len(present):
-        raise ValueError(f"sweeps={', '.join(empty)} holds no Hydra job (no <job>/.hydra/config.yaml and no "
-                         "multirun.yaml); give the directory of a sweep (e.g. outputs/multirun/DATE/TIME)")
+        raise ValueError(
+            f"sweeps={', '.join(empty)} holds no Hydra job (no <job>/.hydra/config.yaml and no "
+            "multirun.yaml); give the directory of a sweep (e.g. outputs/multirun/DATE/TIME)"
+        )
     for s in empty:
         log.warning("sweep directory %s holds no Hydra job; reporting the others", s)
     return missing
@@ -87,8 +89,13 @@ def check_report(cfg: DictConfig) -> dict[str, Any]:
     """Every input of report.py before any work; returns :func:`build_report`'s keyword arguments."""
     obj = OmegaConf.to_object(cfg)
     check_sweeps(sweep_dirs(obj.sweeps))
-    return {"sweeps": obj.sweeps, "label_by": obj.label_by, "metrics": obj.metrics, "figures": obj.figures,
-            "v_real": float(obj.v_real)}
+    return {
+        "sweeps": obj.sweeps,
+        "label_by": obj.label_by,
+        "metrics": obj.metrics,
+        "figures": obj.figures,
+        "v_real": float(obj.v_real),
+    }
 
 
 def build_report(
@@ -125,13 +132,20 @@ def build_report(
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
     for p in doc["problems"]:
         log.warning("%s job %s (%s): %s", p["status"], p["num"], " ".join(p["overrides"]), p["error"])
-    log.info("%d jobs: %s -> %s", len(records), ", ".join(f"{v} {k}" for k, v in doc["counts"].items() if v),
-             out)
+    log.info(
+        "%d jobs: %s -> %s", len(records), ", ".join(f"{v} {k}" for k, v in doc["counts"].items() if v), out
+    )
     return doc
 
 
-def add_selection(records: Sequence[JobRecord], one_sweep: bool, v_real: float, out: Path,
-                  files: dict[str, str], skipped: dict[str, str]) -> None:
+def add_selection(
+    records: Sequence[JobRecord],
+    one_sweep: bool,
+    v_real: float,
+    out: Path,
+    files: dict[str, str],
+    skipped: dict[str, str],
+) -> None:
     """Alg. 1 (MEE selection) of every sweep whose jobs have pws.json (a sub-folder per sweep
     when there are several)."""
     with_pws = [r for r in records if r.file("pws.json") is not None]
@@ -148,8 +162,14 @@ def add_selection(records: Sequence[JobRecord], one_sweep: bool, v_real: float, 
         files.update({f"mee_selection:{k}": str(v) for k, v in write_selection(selection, sub).items()})
 
 
-def add_optima(records: Sequence[JobRecord], keys: Sequence[str], figures: bool, out: Path,
-               files: dict[str, str], skipped: dict[str, str]) -> None:
+def add_optima(
+    records: Sequence[JobRecord],
+    keys: Sequence[str],
+    figures: bool,
+    out: Path,
+    files: dict[str, str],
+    skipped: dict[str, str],
+) -> None:
     """The optimum table of the optimize.py jobs and its figure."""
     optima = optimum_rows(records, keys)
     if not optima:
@@ -160,8 +180,14 @@ def add_optima(records: Sequence[JobRecord], keys: Sequence[str], figures: bool,
         files["optimum_vs_speed"] = str(plot_optima(optima, out))
 
 
-def add_hei(records: Sequence[JobRecord], keys: Sequence[str], figures: bool, out: Path,
-            files: dict[str, str], skipped: dict[str, str]) -> None:
+def add_hei(
+    records: Sequence[JobRecord],
+    keys: Sequence[str],
+    figures: bool,
+    out: Path,
+    files: dict[str, str],
+    skipped: dict[str, str],
+) -> None:
     """Assist moment and power against speed from the rollout.py jobs."""
     hei = hei_conditions(records, keys)
     if hei and figures:
@@ -172,8 +198,14 @@ def add_hei(records: Sequence[JobRecord], keys: Sequence[str], figures: bool, ou
         skipped["hei_vs_speed"] = "no job has valid rollouts in measures.csv (rollout.py)"
 
 
-def report_doc(records: Sequence[JobRecord], sweep_list: Sequence[str | Path], missing_sweeps: list[str],
-               keys: list[str], files: dict[str, str], skipped: dict[str, str]) -> dict[str, Any]:
+def report_doc(
+    records: Sequence[JobRecord],
+    sweep_list: Sequence[str | Path],
+    missing_sweeps: list[str],
+    keys: list[str],
+    files: dict[str, str],
+    skipped: dict[str, str],
+) -> dict[str, Any]:
     """What report.json holds: the sweeps, job counts by status, the jobs that are not ok, the files."""
     counts = {s: sum(r.status == s for r in records) for s in STATUSES}
     problems = [

@@ -63,10 +63,18 @@ class VideoConfig:
         check(self.sample >= 0, "video.sample", self.sample, "a sample index >= 0")
         check(self.format in ("mp4", "gif"), "video.format", self.format, "'mp4' or 'gif'")
         check(1 <= self.fps <= 120, "video.fps", self.fps, "[1, 120]")
-        check(16 <= self.width <= 4096 and 16 <= self.height <= 4096, "video.width/height",
-              (self.width, self.height), "[16, 4096] pixels")
-        check(self.max_seconds is None or self.max_seconds > 0, "video.max_seconds", self.max_seconds,
-              "> 0 s or null")
+        check(
+            16 <= self.width <= 4096 and 16 <= self.height <= 4096,
+            "video.width/height",
+            (self.width, self.height),
+            "[16, 4096] pixels",
+        )
+        check(
+            self.max_seconds is None or self.max_seconds > 0,
+            "video.max_seconds",
+            self.max_seconds,
+            "> 0 s or null",
+        )
         check(self.distance > 0, "video.distance", self.distance, "> 0 m")
 
 
@@ -88,16 +96,26 @@ class RolloutAppConfig(GeneratorSimConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check(self.samples is None or (isinstance(self.samples, list) and len(self.samples) > 0),
-              "samples", self.samples,
-              "null or a non-empty list of {stride, cadence, kappa, delay, severity}")
+        check(
+            self.samples is None or (isinstance(self.samples, list) and len(self.samples) > 0),
+            "samples",
+            self.samples,
+            "null or a non-empty list of {stride, cadence, kappa, delay, severity}",
+        )
 
 
 def _samples(cfg: DictConfig) -> list[dict]:
     if cfg.get("samples"):
         return [dict(s) for s in OmegaConf.to_container(cfg.samples, resolve=True)]
-    return [{"stride": cfg.stride, "cadence": cfg.cadence, "kappa": cfg.kappa, "delay": cfg.delay,
-             "severity": cfg.severity}]
+    return [
+        {
+            "stride": cfg.stride,
+            "cadence": cfg.cadence,
+            "kappa": cfg.kappa,
+            "delay": cfg.delay,
+            "severity": cfg.severity,
+        }
+    ]
 
 
 def validation_rows(sim: dict[str, np.ndarray], reference) -> list[dict]:
@@ -131,17 +149,23 @@ def write_cycle_figures(result: RolloutResult, i: int, out_dir: Path) -> tuple[d
     sim = {name: joints[..., k] for k, name in enumerate(traj.joint_names)}
     reference = builtin_cycle_reference(traj.joint_names, options.n_points)
     leg = [n for n in traj.joint_names if n.endswith("_r") and not n.startswith(("arm", "elbow"))]
-    files["kinematics"] = plot_cycle_curves(sim, out_dir / f"kinematics_{i}.png", reference=reference,
-                                            variables=leg or None, ylabel="angle (deg)",
-                                            scale=180.0 / np.pi)["png"]
+    files["kinematics"] = plot_cycle_curves(
+        sim,
+        out_dir / f"kinematics_{i}.png",
+        reference=reference,
+        variables=leg or None,
+        ylabel="angle (deg)",
+        scale=180.0 / np.pi,
+    )["png"]
     rows = validation_rows(sim, reference)
     files["validation"] = write_rows(out_dir / f"validation_{i}.csv", rows)
     if "grf" in prof.curves:  # [C, n, 3, 2] body weights; the vertical axis of both feet
         grf = prof.curves["grf"]
         vertical = {"vertical GRF right": grf[..., 2, 0], "vertical GRF left": grf[..., 2, 1]}
         files["grf"] = plot_cycle_curves(vertical, out_dir / f"grf_{i}.png", ylabel="body weights")["png"]
-    files["activations"] = plot_activation_heatmap(prof.curves["activations"], traj.muscle_names,
-                                                   out_dir / f"activations_{i}.png")["png"]
+    files["activations"] = plot_activation_heatmap(
+        prof.curves["activations"], traj.muscle_names, out_dir / f"activations_{i}.png"
+    )["png"]
     return files, rows
 
 
@@ -159,16 +183,21 @@ def check_rollout(cfg: DictConfig) -> EvalPlan:
     validate_eval(cfg)
     samples = _samples(cfg)
     video = cfg.video
-    check(not video.enabled or video.sample < len(samples), "video.sample", video.sample,
-          f"a sample index in [0, {len(samples)})")
+    check(
+        not video.enabled or video.sample < len(samples),
+        "video.sample",
+        video.sample,
+        f"a sample index in [0, {len(samples)})",
+    )
     generator = load_checked_generator(cfg.generator)
     sim = simulation_config(cfg, generator)
     warnings = check_gait_inputs(cfg, generator, sim, sample_inputs(cfg, samples))
     return EvalPlan(generator, sim, samples, {str(cfg.generator): warnings})
 
 
-def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
-                plan: EvalPlan | None = None) -> dict[str, Any]:
+def run_rollout(
+    cfg: DictConfig, out_dir: str | Path, progress: bool = True, plan: EvalPlan | None = None
+) -> dict[str, Any]:
     """The work of ``rollout.py`` (module docstring); returns the summary written to summary.json."""
     from exoplore.rollout.cycles import summarize
     from exoplore.rollout.runner import RolloutOptions, measures_rows, rollout
@@ -178,14 +207,24 @@ def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     video = cfg.video
-    result = rollout(plan.generator, plan.sim, plan.samples,
-                     options=RolloutOptions.from_config(cfg.rollout), progress=progress,
-                     record_qpos=[video.sample] if video.enabled else ())
+    result = rollout(
+        plan.generator,
+        plan.sim,
+        plan.samples,
+        options=RolloutOptions.from_config(cfg.rollout),
+        progress=progress,
+        record_qpos=[video.sample] if video.enabled else (),
+    )
     for i, traj in enumerate(result.trajectories):
         save_trajectory(traj, out / "trajectories" / f"sample_{i}")
     write_rows(out / "measures.csv", measures_rows(result))
-    summary = {**summarize(result.measures), "generator": str(cfg.generator),
-               "warnings": plan.warnings[str(cfg.generator)], "files": {}, "validation": {}}
+    summary = {
+        **summarize(result.measures),
+        "generator": str(cfg.generator),
+        "warnings": plan.warnings[str(cfg.generator)],
+        "files": {},
+        "validation": {},
+    }
     if cfg.figures:
         for i, m in enumerate(result.measures):
             if m.valid:
@@ -196,8 +235,13 @@ def run_rollout(cfg: DictConfig, out_dir: str | Path, progress: bool = True,
         summary["files"]["video"] = str(write_video(result, video, out))
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     track(cfg, out, "rollout", {k: summary[k] for k in ("n_samples", "n_valid", "n_fell")})
-    log.info("%d samples: %d valid, %d fell -> %s", summary["n_samples"], summary["n_valid"],
-             summary["n_fell"], out)
+    log.info(
+        "%d samples: %d valid, %d fell -> %s",
+        summary["n_samples"],
+        summary["n_valid"],
+        summary["n_fell"],
+        out,
+    )
     return summary
 
 
@@ -206,10 +250,19 @@ def write_video(result: RolloutResult, video: DictConfig, out: Path) -> Path:
     from exoplore.analysis.video import render_rollout
 
     i = int(video.sample)
-    return render_rollout(result.model, result.qpos[i], result.trajectories[i].time,
-                          out / f"video_{i}.{video.format}", fps=video.fps, width=video.width,
-                          height=video.height, max_seconds=video.max_seconds, distance=video.distance,
-                          azimuth=video.azimuth, elevation=video.elevation)
+    return render_rollout(
+        result.model,
+        result.qpos[i],
+        result.trajectories[i].time,
+        out / f"video_{i}.{video.format}",
+        fps=video.fps,
+        width=video.width,
+        height=video.height,
+        max_seconds=video.max_seconds,
+        distance=video.distance,
+        azimuth=video.azimuth,
+        elevation=video.elevation,
+    )
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:

@@ -68,8 +68,13 @@ log = logging.getLogger(__name__)
 
 SEVERITY = "severity"
 # dataset input name -> rollout sample key (exoplore.rollout.runner.SAMPLE_KEYS)
-ROLLOUT_KEYS = {"stride_ratio": "stride", "cadence_ratio": "cadence", "kappa": "kappa", "delay": "delay",
-                SEVERITY: "severity"}
+ROLLOUT_KEYS = {
+    "stride_ratio": "stride",
+    "cadence_ratio": "cadence",
+    "kappa": "kappa",
+    "delay": "delay",
+    SEVERITY: "severity",
+}
 REQUIRED_INPUTS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
 SAMPLER_META = "sampler.json"
 SUMMARY = "summary.json"
@@ -86,7 +91,8 @@ class SampleAppConfig(GeneratorSimConfig):
     method: str = "lhs"  # lhs (paper) | grid (k^d samples)
     seed: int = 42  # design seed (paper impl: 42); also the env seed
     bounds: dict[str, list[float]] = field(
-        default_factory=lambda: {k: list(v) for k, v in DEFAULT_BOUNDS.items()})
+        default_factory=lambda: {k: list(v) for k, v in DEFAULT_BOUNDS.items()}
+    )
     dataset_dir: str | None = None  # null: <run dir>/dataset; an existing dataset dir resumes it
     allow_extrapolation: bool = False  # bounds beyond the generator's training ranges: warn (manifest)
     speed_column: str = "commanded"  # dataset 'speed': commanded (ratios, = the optimiser's) | measured
@@ -95,12 +101,21 @@ class SampleAppConfig(GeneratorSimConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check(not isinstance(self.n_samples, bool) and self.n_samples >= 1, "n_samples", self.n_samples,
-              "an integer >= 1")
-        check(self.method in SAMPLING_METHODS.names(), "method", self.method,
-              ", ".join(SAMPLING_METHODS.names()))
-        check(self.speed_column in SPEED_COLUMNS, "speed_column", self.speed_column,
-              " or ".join(SPEED_COLUMNS))
+        check(
+            not isinstance(self.n_samples, bool) and self.n_samples >= 1,
+            "n_samples",
+            self.n_samples,
+            "an integer >= 1",
+        )
+        check(
+            self.method in SAMPLING_METHODS.names(),
+            "method",
+            self.method,
+            ", ".join(SAMPLING_METHODS.names()),
+        )
+        check(
+            self.speed_column in SPEED_COLUMNS, "speed_column", self.speed_column, " or ".join(SPEED_COLUMNS)
+        )
         check_bounds(self.bounds)
 
 
@@ -112,8 +127,12 @@ def check_bounds(bounds: Mapping[str, Any]) -> Box:
         raise ConfigError(str(err)) from None
     missing = [k for k in REQUIRED_INPUTS if k not in box.names]
     unknown = [k for k in box.names if k not in ROLLOUT_KEYS]
-    check(not missing and not unknown, "bounds", list(box.names),
-          f"{', '.join(REQUIRED_INPUTS)} [+ {SEVERITY}] (missing {missing}, unknown {unknown})")
+    check(
+        not missing and not unknown,
+        "bounds",
+        list(box.names),
+        f"{', '.join(REQUIRED_INPUTS)} [+ {SEVERITY}] (missing {missing}, unknown {unknown})",
+    )
     for name in ("kappa", "delay"):
         check(box.interval(name)[0] >= 0, f"bounds.{name}", list(box.interval(name)), "low >= 0")
     for name in ("stride_ratio", "cadence_ratio"):
@@ -130,18 +149,29 @@ def design_bounds(bounds: Mapping[str, Any], pathology: Any) -> dict[str, list[f
     from exoplore.pathology import make_pathology
 
     out = {k: [float(v) for v in pair] for k, pair in dict(bounds).items()}
-    setup = make_pathology(OmegaConf.to_container(pathology, resolve=True)
-                           if OmegaConf.is_config(pathology) else (pathology or "healthy"))
+    setup = make_pathology(
+        OmegaConf.to_container(pathology, resolve=True)
+        if OmegaConf.is_config(pathology)
+        else (pathology or "healthy")
+    )
     preset, sampler = setup.preset, setup.sampler
     if preset.kind == "none":
-        check(SEVERITY not in out, "bounds.severity", out.get(SEVERITY),
-              f"absent: the generator's pathology is '{preset.name}' (no severity to sample)")
+        check(
+            SEVERITY not in out,
+            "bounds.severity",
+            out.get(SEVERITY),
+            f"absent: the generator's pathology is '{preset.name}' (no severity to sample)",
+        )
     elif SEVERITY in out:
         preset.check_severity(out[SEVERITY])
     else:
         low, high = float(sampler.low), float(sampler.high)
-        check(low < high, "pathology.severity", [low, high],
-              "a [low, high] training range to sample, or give bounds.severity=[low,high]")
+        check(
+            low < high,
+            "pathology.severity",
+            [low, high],
+            "a [low, high] training range to sample, or give bounds.severity=[low,high]",
+        )
         out[SEVERITY] = [low, high]
     check_bounds(out)
     return out
@@ -197,9 +227,11 @@ def check_pin(dataset_dir: Path, meta: dict) -> None:
     diff = [k for k in PINNED if old.get(k) != meta.get(k)]
     if diff:
         existing, requested = [old.get(k) for k in diff], [meta.get(k) for k in diff]
-        raise ConfigError(f"dataset_dir={str(dataset_dir)!r} was sampled with another {', '.join(diff)} "
-                          f"(existing {existing}, requested {requested}); "
-                          "use a new dataset_dir or the original generator and settings to resume")
+        raise ConfigError(
+            f"dataset_dir={str(dataset_dir)!r} was sampled with another {', '.join(diff)} "
+            f"(existing {existing}, requested {requested}); "
+            "use a new dataset_dir or the original generator and settings to resume"
+        )
 
 
 def pin_sampler(dataset_dir: Path, meta: dict) -> None:
@@ -220,10 +252,15 @@ def dataset_counts(dataset_dir: Path, n_samples: int) -> dict[str, Any]:
         names, counts = np.unique(status["reason"], return_counts=True)
         reasons = {str(n): int(c) for n, c in zip(names, counts, strict=True)}
     n_failed = sum(c for r, c in reasons.items() if r != "ok")
-    return {"n_requested": int(n_samples), "n_done": int(done.size), "n_missing": int(n_samples - done.size),
-            "n_valid": int(reasons.get("ok", 0)), "n_failed": int(n_failed), "failures": {
-                r: c for r, c in reasons.items() if r != "ok"},
-            "n_without_status": int(done.size - (0 if status is None else status["index"].size))}
+    return {
+        "n_requested": int(n_samples),
+        "n_done": int(done.size),
+        "n_missing": int(n_samples - done.size),
+        "n_valid": int(reasons.get("ok", 0)),
+        "n_failed": int(n_failed),
+        "failures": {r: c for r, c in reasons.items() if r != "ok"},
+        "n_without_status": int(done.size - (0 if status is None else status["index"].size)),
+    }
 
 
 @dataclass
@@ -259,9 +296,12 @@ def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> Sampli
     warnings = check_gait_inputs(cfg, generator, sim, box_inputs(bounds))
     spec = DatasetSpec(int(cfg.n_samples), bounds, str(cfg.method), int(cfg.seed), warnings=warnings)
     spec.design()  # e.g. a grid size that is not k^d fails here, not after the first batch
-    pin = {"generator": str(cfg.generator), "generator_sha256": file_sha256(cfg.generator),
-           "rollout": OmegaConf.to_container(cfg.rollout, resolve=True),
-           "speed_column": str(cfg.speed_column)}
+    pin = {
+        "generator": str(cfg.generator),
+        "generator_sha256": file_sha256(cfg.generator),
+        "rollout": OmegaConf.to_container(cfg.rollout, resolve=True),
+        "speed_column": str(cfg.speed_column),
+    }
     given = cfg.get("dataset_dir")
     dataset_dir = Path(given) if given else None if out_dir is None else Path(out_dir) / "dataset"
     if dataset_dir is not None:
@@ -281,10 +321,15 @@ class SamplingStats:
     wall: float = 0.0
 
 
-def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None = None,
-                 on_batch: Callable[[np.ndarray], None] | None = None,
-                 rollout_fn: Callable[..., Any] | None = None,
-                 plan: SamplingPlan | None = None) -> dict[str, Any]:
+def run_sampling(
+    cfg: DictConfig,
+    out_dir: str | Path,
+    *,
+    progress: bool | None = None,
+    on_batch: Callable[[np.ndarray], None] | None = None,
+    rollout_fn: Callable[..., Any] | None = None,
+    plan: SamplingPlan | None = None,
+) -> dict[str, Any]:
     """The work of ``sample.py`` (module docstring); returns the summary written to summary.json.
 
     ``on_batch(index)`` is called after each shard is written (progress hooks, tests that
@@ -299,20 +344,38 @@ def run_sampling(cfg: DictConfig, out_dir: str | Path, *, progress: bool | None 
     writer = CoTShardWriter(dataset_dir, spec)
     todo = writer.missing()
     if todo.size < spec.n_samples:
-        log.info("resuming %s: %d of %d samples done, %d to go", dataset_dir, spec.n_samples - todo.size,
-                 spec.n_samples, todo.size)
+        log.info(
+            "resuming %s: %d of %d samples done, %d to go",
+            dataset_dir,
+            spec.n_samples - todo.size,
+            spec.n_samples,
+            todo.size,
+        )
     show = cfg.get("progress", True) if progress is None else progress
     stats = simulate(cfg, plan, writer, todo, show, on_batch, rollout_fn) if todo.size else SamplingStats()
     summary = write_summary(cfg, plan, stats, out)
-    log.info("%s: %d of %d samples done (%d failed: %s); this run %d samples at %s samples/s",
-             dataset_dir, summary["n_done"], spec.n_samples, summary["n_failed"], summary["failures"],
-             stats.n_sim, summary["samples_per_s"])
+    log.info(
+        "%s: %d of %d samples done (%d failed: %s); this run %d samples at %s samples/s",
+        dataset_dir,
+        summary["n_done"],
+        spec.n_samples,
+        summary["n_failed"],
+        summary["failures"],
+        stats.n_sim,
+        summary["samples_per_s"],
+    )
     return summary
 
 
-def simulate(cfg: DictConfig, plan: SamplingPlan, writer: CoTShardWriter, todo: np.ndarray, show: bool,
-             on_batch: Callable[[np.ndarray], None] | None,
-             rollout_fn: Callable[..., Any] | None) -> SamplingStats:
+def simulate(
+    cfg: DictConfig,
+    plan: SamplingPlan,
+    writer: CoTShardWriter,
+    todo: np.ndarray,
+    show: bool,
+    on_batch: Callable[[np.ndarray], None] | None,
+    rollout_fn: Callable[..., Any] | None,
+) -> SamplingStats:
     """Roll the ``todo`` indices out in batches of ``env.num_envs`` on one env, a status file and a
     shard per batch."""
     from tqdm.auto import tqdm
@@ -323,19 +386,26 @@ def simulate(cfg: DictConfig, plan: SamplingPlan, writer: CoTShardWriter, todo: 
     generator, sim, spec, dataset_dir = plan.generator, plan.sim, plan.spec, plan.dataset_dir
     options = RolloutOptions.from_config(cfg.rollout)
     cadence = writer.inputs(todo)["cadence_ratio"]
-    env = build_env(generator, sim, min(int(sim.env.num_envs), todo.size),
-                    float(options.durations(cadence).max()) + 1.0)
+    env = build_env(
+        generator, sim, min(int(sim.env.num_envs), todo.size), float(options.durations(cadence).max()) + 1.0
+    )
     substeps = round(env.sim.dt_control / env.sim.model.opt.timestep)
-    bar = tqdm(total=spec.n_samples, initial=spec.n_samples - todo.size, desc="samples", unit="sample",
-               disable=not show)
+    bar = tqdm(
+        total=spec.n_samples,
+        initial=spec.n_samples - todo.size,
+        desc="samples",
+        unit="sample",
+        disable=not show,
+    )
     stats = SamplingStats()
     start = time.perf_counter()
     try:
         for lo in range(0, todo.size, env.num_envs):
-            index = todo[lo:lo + env.num_envs]
+            index = todo[lo : lo + env.num_envs]
             inputs = writer.inputs(index)
-            result = rollout_fn(generator, sim, rollout_samples(inputs), options=options, env=env,
-                                progress=False)
+            result = rollout_fn(
+                generator, sim, rollout_samples(inputs), options=options, env=env, progress=False
+            )
             cols, status = batch_columns(inputs, result, str(cfg.speed_column))
             write_status(dataset_dir, index, status)  # before the shard: a status never outlives it
             writer.write(index, cols)
@@ -358,12 +428,21 @@ def write_summary(cfg: DictConfig, plan: SamplingPlan, stats: SamplingStats, out
     """summary.json in the run dir and the dataset dir, and the tracker's record of it."""
     spec, dataset_dir, wall = plan.spec, plan.dataset_dir, stats.wall
     counts = dataset_counts(dataset_dir, spec.n_samples)
-    summary = {**counts, "dataset_dir": str(dataset_dir), "generator": str(cfg.generator),
-               "inputs": list(spec.input_names), "bounds": spec.bounds, "method": spec.method,
-               "seed": spec.seed, "warnings": list(spec.warnings), "n_simulated_this_run": int(stats.n_sim),
-               "n_failed_this_run": int(stats.n_nan), "rollout_wall_s": round(wall, 3),
-               "samples_per_s": round(stats.n_sim / wall, 3) if wall > 0 else None,
-               "physics_steps_per_s": round(stats.phys_steps / wall, 1) if wall > 0 else None}
+    summary = {
+        **counts,
+        "dataset_dir": str(dataset_dir),
+        "generator": str(cfg.generator),
+        "inputs": list(spec.input_names),
+        "bounds": spec.bounds,
+        "method": spec.method,
+        "seed": spec.seed,
+        "warnings": list(spec.warnings),
+        "n_simulated_this_run": int(stats.n_sim),
+        "n_failed_this_run": int(stats.n_nan),
+        "rollout_wall_s": round(wall, 3),
+        "samples_per_s": round(stats.n_sim / wall, 3) if wall > 0 else None,
+        "physics_steps_per_s": round(stats.phys_steps / wall, 1) if wall > 0 else None,
+    }
     text = json.dumps(summary, indent=1)
     (out / SUMMARY).write_text(text)
     (dataset_dir / DATASET_SUMMARY).write_text(text)
@@ -374,8 +453,9 @@ def write_summary(cfg: DictConfig, plan: SamplingPlan, stats: SamplingStats, out
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     """The ``sample.py`` app: every check, then the rollouts into the dataset dir."""
-    return run_checked(lambda: check_sampling(cfg, run_dir()), lambda plan: run_sampling(cfg, run_dir(),
-                                                                                         plan=plan))
+    return run_checked(
+        lambda: check_sampling(cfg, run_dir()), lambda plan: run_sampling(cfg, run_dir(), plan=plan)
+    )
 
 
 ConfigStore.instance().store(name="sample_schema", node=SampleAppConfig)

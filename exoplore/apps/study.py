@@ -105,9 +105,11 @@ def neutral_severity(preset: str, overrides: Mapping[str, float] | None = None) 
     from exoplore.pathology import PATHOLOGIES
 
     if preset not in PATHOLOGIES.names():
-        raise ValueError(f"preset {preset!r} is not a registered pathology "
-                         f"({', '.join(PATHOLOGIES.names())}); give its healthy value as "
-                         f"neutral.{preset}=VALUE")
+        raise ValueError(
+            f"preset {preset!r} is not a registered pathology "
+            f"({', '.join(PATHOLOGIES.names())}); give its healthy value as "
+            f"neutral.{preset}=VALUE"
+        )
     return float(PATHOLOGIES.get(preset)().neutral)
 
 
@@ -134,11 +136,14 @@ def check_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping) -> t
         for path in paths:
             spec = read_manifest(path)  # FileNotFoundError names the directory
             if SEVERITY not in spec.bounds:
-                raise ValueError(f"dataset {path} ({preset}) has no {SEVERITY!r} input (inputs: "
-                                 f"{', '.join(spec.bounds)}); sample it with a {preset} generator")
+                raise ValueError(
+                    f"dataset {path} ({preset}) has no {SEVERITY!r} input (inputs: "
+                    f"{', '.join(spec.bounds)}); sample it with a {preset} generator"
+                )
             for v in speeds:
-                stride_interval(float(v), tuple(spec.bounds["stride_ratio"]),
-                                tuple(spec.bounds["cadence_ratio"]))
+                stride_interval(
+                    float(v), tuple(spec.bounds["stride_ratio"]), tuple(spec.bounds["cadence_ratio"])
+                )
             require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
     return speeds, fit_cfg
 
@@ -156,12 +161,16 @@ def cot_variability(data: CoTDataset, dataset_dir: str | Path, model: torch.nn.M
         per_sample = status["cot_cv"][status["reason"] == "ok"]
         per_sample = per_sample[np.isfinite(per_sample)]
         cv_cycles = float(per_sample.mean()) if per_sample.size else float("nan")
-    return {"cv_cycles": cv_cycles, "cv_residual": float(residual.std(ddof=1) / mean),
-            "cv_samples": float(cot.std(ddof=1) / mean)}
+    return {
+        "cv_cycles": cv_cycles,
+        "cv_residual": float(residual.std(ddof=1) / mean),
+        "cv_samples": float(cot.std(ddof=1) / mean),
+    }
 
 
-def optimal_gain_curve(model: torch.nn.Module, data: CoTDataset, severities: np.ndarray, speeds: np.ndarray,
-                       cfg: Mapping) -> list[dict[str, float]]:
+def optimal_gain_curve(
+    model: torch.nn.Module, data: CoTDataset, severities: np.ndarray, speeds: np.ndarray, cfg: Mapping
+) -> list[dict[str, float]]:
     """Per severity: the optimal kappa and dt averaged over ``speeds`` (surrogate held at severity)."""
     from exoplore.optimize.objective import SpeedSweepObjective
     from exoplore.optimize.optimizers import OPTIMIZERS
@@ -169,18 +178,31 @@ def optimal_gain_curve(model: torch.nn.Module, data: CoTDataset, severities: np.
     optimiser = build(OPTIMIZERS, cfg["optimizer"])
     rows = []
     for s in severities:
-        obj = SpeedSweepObjective(model, speeds, data.spec.bounds, lambda_1=float(cfg["lambda_1"]),
-                                  lambda_2=float(cfg["lambda_2"]), gait=cfg["gait"],
-                                  conditions={SEVERITY: float(s)})
+        obj = SpeedSweepObjective(
+            model,
+            speeds,
+            data.spec.bounds,
+            lambda_1=float(cfg["lambda_1"]),
+            lambda_2=float(cfg["lambda_2"]),
+            gait=cfg["gait"],
+            conditions={SEVERITY: float(s)},
+        )
         res = optimiser(obj)
-        rows.append({"severity": float(s), "mean_kappa": float(res.kappa.mean()),
-                     "mean_delay": float(res.delay.mean()), "mean_cot": float(res.cot.mean()),
-                     "n_feasible": int(res.n_feasible)})
+        rows.append(
+            {
+                "severity": float(s),
+                "mean_kappa": float(res.kappa.mean()),
+                "mean_delay": float(res.delay.mean()),
+                "mean_cot": float(res.cot.mean()),
+                "n_feasible": int(res.n_feasible),
+            }
+        )
     return rows
 
 
-def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_cfg: FitConfig,
-              cfg: Mapping) -> tuple[SeedFit, list[dict[str, Any]]]:
+def study_one(
+    preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_cfg: FitConfig, cfg: Mapping
+) -> tuple[SeedFit, list[dict[str, Any]]]:
     """Fit, optimise over the severity grid and fit the line for one dataset."""
     from scipy.stats import linregress
 
@@ -188,8 +210,14 @@ def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_
     from exoplore.optimize.surrogate import fit_surrogate
 
     data = require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
-    fit = fit_surrogate(data.inputs(), data.cot, data.input_names, hidden=cfg["surrogate"]["hidden"],
-                        activations=cfg["surrogate"]["activations"], config=fit_cfg)
+    fit = fit_surrogate(
+        data.inputs(),
+        data.cot,
+        data.input_names,
+        hidden=cfg["surrogate"]["hidden"],
+        activations=cfg["surrogate"]["activations"],
+        config=fit_cfg,
+    )
     lo, hi = data.spec.bounds[SEVERITY]
     severities = np.linspace(lo, hi, int(cfg["n_severities"]))
     curve = optimal_gain_curve(fit.model, data, severities, speeds, cfg)
@@ -199,20 +227,39 @@ def study_one(preset: str, seed: str, path: str | Path, speeds: np.ndarray, fit_
     line = linregress(x, gain)
     # a perfectly flat gain curve has no defined r (scipy gives nan): report R^2 = 0, no trend
     r2 = float(line.rvalue**2) if np.isfinite(line.rvalue) else 0.0
-    fit_row = SeedFit(preset=preset, seed=seed, dataset=str(path), n_samples=len(data),
-                      n_nan_dropped=data.n_nan_dropped, slope=float(line.slope),
-                      intercept=float(line.intercept), r2=r2, pvalue=float(line.pvalue),
-                      trend="rises" if line.slope > 0 else "falls",
-                      **cot_variability(data, path, fit.model), surrogate_val_rmse=float(fit.val_rmse))
-    rows = [{"preset": preset, "seed": seed, "dataset": str(path), "severity_axis_value": float(xi), **r}
-            for xi, r in zip(x, curve, strict=True)]
-    log.info("%s %s: optimal gain %s with severity, slope %.3g Nm/unit, R^2 %.3f (val RMSE %.3g)", preset,
-             seed, fit_row.trend, fit_row.slope, fit_row.r2, fit_row.surrogate_val_rmse)
+    fit_row = SeedFit(
+        preset=preset,
+        seed=seed,
+        dataset=str(path),
+        n_samples=len(data),
+        n_nan_dropped=data.n_nan_dropped,
+        slope=float(line.slope),
+        intercept=float(line.intercept),
+        r2=r2,
+        pvalue=float(line.pvalue),
+        trend="rises" if line.slope > 0 else "falls",
+        **cot_variability(data, path, fit.model),
+        surrogate_val_rmse=float(fit.val_rmse),
+    )
+    rows = [
+        {"preset": preset, "seed": seed, "dataset": str(path), "severity_axis_value": float(xi), **r}
+        for xi, r in zip(x, curve, strict=True)
+    ]
+    log.info(
+        "%s %s: optimal gain %s with severity, slope %.3g Nm/unit, R^2 %.3f (val RMSE %.3g)",
+        preset,
+        seed,
+        fit_row.trend,
+        fit_row.slope,
+        fit_row.r2,
+        fit_row.surrogate_val_rmse,
+    )
     return fit_row, rows
 
 
-def plot_gain_vs_severity(fits: Sequence[SeedFit], curves: Sequence[Mapping[str, Any]], axis: str,
-                          png: Path) -> Path:
+def plot_gain_vs_severity(
+    fits: Sequence[SeedFit], curves: Sequence[Mapping[str, Any]], axis: str, png: Path
+) -> Path:
     """One panel per preset; per seed its optimal gains (markers) and fitted line, R^2 in the legend."""
     from matplotlib.figure import Figure
 
@@ -257,8 +304,12 @@ def check_app(cfg: Any) -> dict[str, Any]:
     return {"datasets": datasets, "cfg": settings, "checked": check_study(datasets, settings)}
 
 
-def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping, out_dir: str | Path,
-                    checked: tuple[np.ndarray, FitConfig] | None = None) -> list[dict[str, Any]]:
+def pathology_study(
+    datasets: Mapping[str, Sequence[str | Path]],
+    cfg: Mapping,
+    out_dir: str | Path,
+    checked: tuple[np.ndarray, FitConfig] | None = None,
+) -> list[dict[str, Any]]:
     """Run the study (module docstring) on ``{preset: [dataset dir per seed, ...]}``; returns the
     table (``pathology_fits.csv`` rows) and writes every output into ``out_dir``. ``checked``:
     :func:`check_study`'s result (computed here when not given)."""
@@ -284,13 +335,19 @@ def pathology_study(datasets: Mapping[str, Sequence[str | Path]], cfg: Mapping, 
     for preset in datasets:
         rows = [f for f in fits if f.preset == preset]
         slopes = np.array([f.slope for f in rows])
-        per_preset[preset] = {"mean_r2": float(np.mean([f.r2 for f in rows])),
-                              "slope_sign_agreement": float(max((slopes > 0).mean(), (slopes <= 0).mean())),
-                              "trend": "rises" if np.median(slopes) > 0 else "falls",
-                              "cv_cycles": float(np.mean([f.cv_cycles for f in rows])),
-                              "cv_residual": float(np.mean([f.cv_residual for f in rows]))}
-    summary = {"speeds_m_s": speeds.tolist(), "severity_axis": cfg["severity_axis"], "presets": per_preset,
-               "files": [GAIN_CSV, FITS_CSV, GAIN_PNG, CV_PNG]}
+        per_preset[preset] = {
+            "mean_r2": float(np.mean([f.r2 for f in rows])),
+            "slope_sign_agreement": float(max((slopes > 0).mean(), (slopes <= 0).mean())),
+            "trend": "rises" if np.median(slopes) > 0 else "falls",
+            "cv_cycles": float(np.mean([f.cv_cycles for f in rows])),
+            "cv_residual": float(np.mean([f.cv_residual for f in rows])),
+        }
+    summary = {
+        "speeds_m_s": speeds.tolist(),
+        "severity_axis": cfg["severity_axis"],
+        "presets": per_preset,
+        "files": [GAIN_CSV, FITS_CSV, GAIN_PNG, CV_PNG],
+    }
     (out / SUMMARY).write_text(json.dumps(summary, indent=1))
     return table
 

@@ -35,9 +35,17 @@ def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
     """The adaptive start-phase sampler, or None for the paper's uniform start phase."""
     if cfg.sampling == "uniform":
         return None
-    return SeveritySampler(0.0, 1.0, mode="adaptive", bins=cfg.bins, temperature=cfg.temperature,
-                           uniform_mix=cfg.uniform_mix, ema=cfg.ema, seed=seed + PHASE0_SEED_OFFSET,
-                           key="env.phase0_sampler")
+    return SeveritySampler(
+        0.0,
+        1.0,
+        mode="adaptive",
+        bins=cfg.bins,
+        temperature=cfg.temperature,
+        uniform_mix=cfg.uniform_mix,
+        ema=cfg.ema,
+        seed=seed + PHASE0_SEED_OFFSET,
+        key="env.phase0_sampler",
+    )
 
 
 def make_env(
@@ -53,11 +61,15 @@ def make_env(
     factory ``mcn(related_rows, n_leg_dofs) -> module`` for a fresh one sized to this body.
     ``cfg`` is typed: :func:`exoplore.config.train_config` makes one from a composed config."""
     if not isinstance(cfg, TrainConfig):
-        raise TypeError(f"make_env takes a TrainConfig, got {type(cfg).__name__}; "
-                        "exoplore.config.train_config(cfg) converts a composed config")
+        raise TypeError(
+            f"make_env takes a TrainConfig, got {type(cfg).__name__}; "
+            "exoplore.config.train_config(cfg) converts a composed config"
+        )
     if mcn is None:
-        raise TypeError("make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "
-                        "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)")
+        raise TypeError(
+            "make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "
+            "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)"
+        )
     env_cfg, exo_cfg = cfg.env, cfg.exo
     model_cfg = cfg.model if cfg.model.kp else dataclasses.replace(cfg.model, kp=dict(DEFAULT_KP))
     seed = int(cfg.seed) if seed is None else int(seed)

@@ -406,8 +406,9 @@ class GaitEnv(EnvBase):
                 {"A": torch.zeros(n, nl, nm), "b": torch.zeros(n, nl), "tau_mcn": torch.zeros(n, nl)},
                 batch_size=[n],
             )
-        return TensorDict({k: torch.as_tensor(out[k], dtype=torch.float32) for k in ("A", "b", "tau_mcn")},
-                          batch_size=[n])
+        return TensorDict(
+            {k: torch.as_tensor(out[k], dtype=torch.float32) for k in ("A", "b", "tau_mcn")}, batch_size=[n]
+        )
 
     # ------------------------------------------------------------------ EnvBase
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:

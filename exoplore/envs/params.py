@@ -31,8 +31,9 @@ class ParamSampler:
     Values fixed with :meth:`fix` override the draw for their sims until :meth:`unfix`.
     """
 
-    def __init__(self, num_sims: int, ranges: ParamRanges, severity_sampler=None, seed: int = 0,
-                 phase0_sampler=None) -> None:
+    def __init__(
+        self, num_sims: int, ranges: ParamRanges, severity_sampler=None, seed: int = 0, phase0_sampler=None
+    ) -> None:
         self.n, self.ranges = int(num_sims), ranges
         self.severity_sampler, self.phase0_sampler = severity_sampler, phase0_sampler
         self.rng = np.random.default_rng(seed)

@@ -208,14 +208,16 @@ class GaitSimulation:
         self.actuation, self.task = actuation, task
         self.assist, self.pathology = assist, pathology
         self.rng = np.random.default_rng(seed + 1)
-        self.params = ParamSampler(self.n, ranges, None if pathology is None else pathology.sampler, seed,
-                                   phase0_sampler)
+        self.params = ParamSampler(
+            self.n, ranges, None if pathology is None else pathology.sampler, seed, phase0_sampler
+        )
         self.idx = SimIndices.from_human(human)
         self._build_controllers(sim_hz, exo_cfg, ranges)
         self._measure_standing_pose()
         # balance prior (opt-in departure from the paper): BalanceGains -> feedback on the targets
-        self.balance = (None if balance is None else
-                        BalanceFeedback(self.pd_names, balance, self.step_width / 2))
+        self.balance = (
+            None if balance is None else BalanceFeedback(self.pd_names, balance, self.step_width / 2)
+        )
         self._allocate_state()
         self.connect(activation_fn, mee_fn, mee_keys)
         # the substep's actuation path, chosen once
@@ -231,8 +233,10 @@ class GaitSimulation:
         readers once here rather than per substep."""
         unknown = [key for key in mee_keys if key not in MUSCLE_STATE]
         if unknown and mee_fn is not None:
-            raise KeyError(f"metabolic model needs muscle state {unknown[0]!r}, which the env does not "
-                           f"provide (it provides: {', '.join(MUSCLE_STATE)})")
+            raise KeyError(
+                f"metabolic model needs muscle state {unknown[0]!r}, which the env does not "
+                f"provide (it provides: {', '.join(MUSCLE_STATE)})"
+            )
         self.activation_fn, self.mee_fn, self.mee_keys = activation_fn, mee_fn, tuple(mee_keys)
         self._state_readers = tuple((key, MUSCLE_STATE[key]) for key in self.mee_keys if key in MUSCLE_STATE)
 
@@ -245,8 +249,11 @@ class GaitSimulation:
         self.related_rows = self.muscle_map.related_rows
         # the pose every reset starts from (root, and the DoFs no reference drives)
         self.start_qpos = human.standing_qpos if self.task == "walk" else quiet_standing_qpos(human)
-        self.reference = (ReferenceGait(self.pd_names) if self.task == "walk" else
-                          StandingReference(self.start_qpos[self.pd_qpos]))
+        self.reference = (
+            ReferenceGait(self.pd_names)
+            if self.task == "walk"
+            else StandingReference(self.start_qpos[self.pd_qpos])
+        )
         self.exo = None
         if self.exo_on:
             self.exo = DelayedOutputFeedback(
@@ -471,8 +478,9 @@ class GaitSimulation:
             bias, vel = bias.copy(), vel.copy()
             for arr in (bias, vel, err, tau_ext):
                 arr[bad] = 0.0
-        return self.spd.torque_csr(self.model, b.mass_matrix_csr(), bias, vel, err, tau_ext,
-                                   identity=bad if any_bad else None)
+        return self.spd.torque_csr(
+            self.model, b.mass_matrix_csr(), bias, vel, err, tau_ext, identity=bad if any_bad else None
+        )
 
     def _muscle_activations(self, terms, tau_active: np.ndarray, bad: np.ndarray, step: _ControlStep):
         """actuation=muscles: the MCN's activations for the torque the muscles must add."""

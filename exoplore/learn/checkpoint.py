@@ -77,8 +77,9 @@ def save_checkpoint(path_dir: str | os.PathLike, state: dict[str, Any], step: in
     return final
 
 
-def read_checkpoint(path: str | os.PathLike, map_location: Any = None,
-                    weights_only: bool = True) -> tuple[dict[str, Any], int]:
+def read_checkpoint(
+    path: str | os.PathLike, map_location: Any = None, weights_only: bool = True
+) -> tuple[dict[str, Any], int]:
     """``(state, step)`` of one checkpoint file; raises :class:`CheckpointError` if it fails a check.
 
     ``weights_only=True`` (torch's safe loader) handles tensors, numbers, strings and
@@ -91,7 +92,7 @@ def read_checkpoint(path: str | os.PathLike, map_location: Any = None,
     magic, digest, length = _HEADER.unpack_from(data)
     if magic != MAGIC:
         raise CheckpointError(f"{path}: not an exoplore checkpoint (magic {magic!r})")
-    payload = data[_HEADER.size:]
+    payload = data[_HEADER.size :]
     if len(payload) != length:
         raise CheckpointError(f"{path}: payload has {len(payload)} bytes, header says {length} (truncated?)")
     if hashlib.sha256(payload).digest() != digest:
@@ -100,8 +101,9 @@ def read_checkpoint(path: str | os.PathLike, map_location: Any = None,
     return content["state"], int(content["step"])
 
 
-def load_latest(path_dir: str | os.PathLike, map_location: Any = None,
-                weights_only: bool = True) -> tuple[dict[str, Any], int] | None:
+def load_latest(
+    path_dir: str | os.PathLike, map_location: Any = None, weights_only: bool = True
+) -> tuple[dict[str, Any], int] | None:
     """``(state, step)`` of the newest valid checkpoint in ``path_dir``, or None if there is none.
 
     Invalid files (truncated, corrupted, name/step mismatch) are skipped with a warning naming them.
@@ -112,8 +114,9 @@ def load_latest(path_dir: str | os.PathLike, map_location: Any = None,
     return found
 
 
-def scan_checkpoints(path_dir: str | os.PathLike, map_location: Any = None, weights_only: bool = True
-                     ) -> tuple[tuple[dict[str, Any], int] | None, list[tuple[Path, str]]]:
+def scan_checkpoints(
+    path_dir: str | os.PathLike, map_location: Any = None, weights_only: bool = True
+) -> tuple[tuple[dict[str, Any], int] | None, list[tuple[Path, str]]]:
     """The newest valid ``(state, step)`` (or None) and the ``(path, why)`` of the newer invalid
     files skipped on the way: a caller can name the bad files when none is valid."""
     invalid: list[tuple[Path, str]] = []
@@ -138,10 +141,13 @@ def capture_rng_state() -> dict[str, Any]:
     np_state = np.random.get_state(legacy=False)  # noqa: NPY002 (the global legacy RNG is what we save)
     state: dict[str, Any] = {
         "python": random.getstate(),
-        "numpy": {"bit_generator": np_state["bit_generator"],
-                  "key": torch.from_numpy(np_state["state"]["key"].astype(np.int64)),
-                  "pos": int(np_state["state"]["pos"]),
-                  "has_gauss": int(np_state["has_gauss"]), "gauss": float(np_state["gauss"])},
+        "numpy": {
+            "bit_generator": np_state["bit_generator"],
+            "key": torch.from_numpy(np_state["state"]["key"].astype(np.int64)),
+            "pos": int(np_state["state"]["pos"]),
+            "has_gauss": int(np_state["has_gauss"]),
+            "gauss": float(np_state["gauss"]),
+        },
         "torch": torch.get_rng_state(),
     }
     if torch.cuda.is_available():
@@ -154,9 +160,12 @@ def restore_rng_state(state: dict[str, Any]) -> None:
     version, internal, gauss_next = state["python"]
     random.setstate((version, tuple(internal), gauss_next))
     npy = state["numpy"]
-    np_state = {"bit_generator": npy["bit_generator"],
-                "state": {"key": npy["key"].numpy().astype(np.uint32), "pos": npy["pos"]},
-                "has_gauss": npy["has_gauss"], "gauss": npy["gauss"]}
+    np_state = {
+        "bit_generator": npy["bit_generator"],
+        "state": {"key": npy["key"].numpy().astype(np.uint32), "pos": npy["pos"]},
+        "has_gauss": npy["has_gauss"],
+        "gauss": npy["gauss"],
+    }
     np.random.set_state(np_state)  # noqa: NPY002
     torch.set_rng_state(state["torch"])
     if "cuda" in state and torch.cuda.is_available():

@@ -27,10 +27,15 @@ class GaitSpreadSchedule:
     to_iter: int = GAIT_SPREAD_ITERS[1]
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.from_iter, int) and isinstance(self.to_iter, int)
-                and 0 <= self.from_iter <= self.to_iter):
-            raise ValueError(f"gait spread iterations ({self.from_iter!r}, {self.to_iter!r}) are not "
-                             "allowed; allowed: integers with 0 <= from_iter <= to_iter")
+        if not (
+            isinstance(self.from_iter, int)
+            and isinstance(self.to_iter, int)
+            and 0 <= self.from_iter <= self.to_iter
+        ):
+            raise ValueError(
+                f"gait spread iterations ({self.from_iter!r}, {self.to_iter!r}) are not "
+                "allowed; allowed: integers with 0 <= from_iter <= to_iter"
+            )
 
     def __call__(self, iteration: int) -> float:
         if iteration >= self.to_iter:
@@ -81,5 +86,8 @@ class Curriculum:
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        return {"iteration": self.iteration, "from_iter": self.spread.from_iter,
-                "to_iter": self.spread.to_iter}
+        return {
+            "iteration": self.iteration,
+            "from_iter": self.spread.from_iter,
+            "to_iter": self.spread.to_iter,
+        }

@@ -36,8 +36,10 @@ def _find_head(actor: nn.Module) -> GaussianHead:
         return actor
     heads = [m for m in actor.modules() if isinstance(m, GaussianHead)]
     if len(heads) != 1:
-        raise TypeError(f"expected a PoseNet actor (one GaussianHead inside), got {type(actor).__name__} "
-                        f"with {len(heads)}")
+        raise TypeError(
+            f"expected a PoseNet actor (one GaussianHead inside), got {type(actor).__name__} "
+            f"with {len(heads)}"
+        )
     return heads[0]
 
 
@@ -47,13 +49,23 @@ def _linear_widths(net: nn.Module) -> list[int]:
 
 def _mcn_payload(mcn: MuscleCoordinationNetwork) -> dict[str, Any]:
     slopes = [m.negative_slope for m in mcn.mlp if isinstance(m, nn.LeakyReLU)]
-    return {"related": mcn.related.cpu().clone(), "num_dofs": mcn.num_dofs, "hidden": _linear_widths(mcn.mlp),
-            "input_scale": mcn.input_scale, "negative_slope": float(slopes[0]) if slopes else 0.2,
-            "state_dict": {k: v.cpu() for k, v in mcn.state_dict().items()}}
+    return {
+        "related": mcn.related.cpu().clone(),
+        "num_dofs": mcn.num_dofs,
+        "hidden": _linear_widths(mcn.mlp),
+        "input_scale": mcn.input_scale,
+        "negative_slope": float(slopes[0]) if slopes else 0.2,
+        "state_dict": {k: v.cpu() for k, v in mcn.state_dict().items()},
+    }
 
 
-def export_generator(path: str | os.PathLike, actor: nn.Module, mcn: MuscleCoordinationNetwork | None,
-                     normalizer: ObservationNormalizer, meta: Mapping[str, Any] | None = None) -> Path:
+def export_generator(
+    path: str | os.PathLike,
+    actor: nn.Module,
+    mcn: MuscleCoordinationNetwork | None,
+    normalizer: ObservationNormalizer,
+    meta: Mapping[str, Any] | None = None,
+) -> Path:
     """Write the generator to ``path`` atomically; returns the path.
 
     ``actor`` is the PoseNet ProbabilisticActor (or its :class:`GaussianHead`); ``normalizer`` the
@@ -66,11 +78,20 @@ def export_generator(path: str | os.PathLike, actor: nn.Module, mcn: MuscleCoord
     stats = normalizer.stats
     payload = {
         "format": FORMAT,
-        "posenet": {"obs_dim": normalizer.obs_dim, "act_dim": int(head.log_std.numel()),
-                    "hidden": _linear_widths(head.mean_net), "log_std": head.log_std.cpu().clone(),
-                    "mean_net": {k: v.cpu() for k, v in head.mean_net.state_dict().items()}},
-        "normalizer": {"mean": stats.mean.cpu().clone(), "m2": stats.m2.cpu().clone(),
-                       "count": stats.count.cpu().clone(), "clip": normalizer.clip, "epsilon": stats.epsilon},
+        "posenet": {
+            "obs_dim": normalizer.obs_dim,
+            "act_dim": int(head.log_std.numel()),
+            "hidden": _linear_widths(head.mean_net),
+            "log_std": head.log_std.cpu().clone(),
+            "mean_net": {k: v.cpu() for k, v in head.mean_net.state_dict().items()},
+        },
+        "normalizer": {
+            "mean": stats.mean.cpu().clone(),
+            "m2": stats.m2.cpu().clone(),
+            "count": stats.count.cpu().clone(),
+            "clip": normalizer.clip,
+            "epsilon": stats.epsilon,
+        },
         "mcn": None if mcn is None else _mcn_payload(mcn),
         "meta": dict(meta or {}),
     }
@@ -82,8 +103,9 @@ def export_generator(path: str | os.PathLike, actor: nn.Module, mcn: MuscleCoord
 class Generator(nn.Module):
     """A loaded gait data generator: ``policy(obs) -> action`` (deterministic), ``mcn``, ``meta``."""
 
-    def __init__(self, head: GaussianHead, mcn: MuscleCoordinationNetwork | None,
-                 meta: dict[str, Any]) -> None:
+    def __init__(
+        self, head: GaussianHead, mcn: MuscleCoordinationNetwork | None, meta: dict[str, Any]
+    ) -> None:
         super().__init__()
         self.head = head
         self.mcn = mcn
@@ -102,8 +124,9 @@ class Generator(nn.Module):
     def policy(self, obs: torch.Tensor) -> torch.Tensor:
         """Deterministic action (the policy mean) for observations ``(..., obs_dim)``."""
         if obs.shape[-1] != self.obs_dim:
-            raise ValueError(f"observation has {obs.shape[-1]} features; the generator expects "
-                             f"{self.obs_dim}")
+            raise ValueError(
+                f"observation has {obs.shape[-1]} features; the generator expects {self.obs_dim}"
+            )
         return self.head.loc(obs)
 
     def policy_module(self) -> TensorDictModule:
@@ -128,8 +151,10 @@ def load_generator(path: str | os.PathLike, map_location: Any = "cpu") -> Genera
     try:
         return _rebuild(payload)
     except (KeyError, TypeError, ValueError, RuntimeError) as err:  # a damaged or hand-made export
-        raise ValueError(f"{path} is a damaged generator export ({type(err).__name__}: "
-                         f"{str(err).splitlines()[0] if str(err) else ''})") from err
+        raise ValueError(
+            f"{path} is a damaged generator export ({type(err).__name__}: "
+            f"{str(err).splitlines()[0] if str(err) else ''})"
+        ) from err
 
 
 def _read_payload(path: Path, map_location: Any) -> dict[str, Any]:
@@ -141,12 +166,14 @@ def _read_payload(path: Path, map_location: Any) -> dict[str, Any]:
     except (OSError, MemoryError):
         raise
     except Exception as err:  # the unpickler fails in many ways on foreign bytes (KeyError: 101, ...)
-        raise ValueError(f"{path} is not an exoplore generator export (torch.load cannot read it: "
-                         f"{type(err).__name__})") from err
+        raise ValueError(
+            f"{path} is not an exoplore generator export (torch.load cannot read it: {type(err).__name__})"
+        ) from err
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise ValueError(f"{path} is not an exoplore generator export (format {found!r}; "
-                         f"expected {FORMAT!r})")
+        raise ValueError(
+            f"{path} is not an exoplore generator export (format {found!r}; expected {FORMAT!r})"
+        )
     return payload
 
 
@@ -162,7 +189,12 @@ def _rebuild(payload: dict[str, Any]) -> Generator:
     mcn = None
     if payload["mcn"] is not None:
         m = payload["mcn"]
-        mcn = MuscleCoordinationNetwork(m["related"], m["num_dofs"], hidden=m["hidden"],
-                                        input_scale=m["input_scale"], negative_slope=m["negative_slope"])
+        mcn = MuscleCoordinationNetwork(
+            m["related"],
+            m["num_dofs"],
+            hidden=m["hidden"],
+            input_scale=m["input_scale"],
+            negative_slope=m["negative_slope"],
+        )
         mcn.load_state_dict(m["state_dict"])
     return Generator(head, mcn, payload["meta"])

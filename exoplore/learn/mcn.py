@@ -37,8 +37,9 @@ def related_dofs_from_mask(spans: torch.Tensor, width: int | None = None) -> tor
     counts = spans.sum(0)
     k = int(counts.max()) if width is None else width
     if k < 1 or int(counts.max()) > k:
-        raise ValueError(f"width={width} is not allowed; allowed: >= max DoFs per muscle "
-                         f"({int(counts.max())})")
+        raise ValueError(
+            f"width={width} is not allowed; allowed: >= max DoFs per muscle ({int(counts.max())})"
+        )
     table = torch.full((spans.shape[1], k), -1, dtype=torch.long)
     for m in range(spans.shape[1]):  # build-time only, M iterations
         dofs = spans[:, m].nonzero().flatten()
@@ -57,21 +58,31 @@ class MuscleCoordinationNetwork(nn.Module):
         negative_slope: LeakyReLU slope (impl 0.2).
     """
 
-    def __init__(self, related: torch.Tensor, num_dofs: int, hidden: Sequence[int] = (256, 256, 256),
-                 input_scale: float = 1.0 / 200.0, negative_slope: float = 0.2) -> None:
+    def __init__(
+        self,
+        related: torch.Tensor,
+        num_dofs: int,
+        hidden: Sequence[int] = (256, 256, 256),
+        input_scale: float = 1.0 / 200.0,
+        negative_slope: float = 0.2,
+    ) -> None:
         super().__init__()
         related = torch.as_tensor(related)
         if related.dim() != 2 or related.dtype != torch.long:
-            raise ValueError(f"related must be an (M, K) long tensor, got {tuple(related.shape)} "
-                             f"{related.dtype}")
+            raise ValueError(
+                f"related must be an (M, K) long tensor, got {tuple(related.shape)} {related.dtype}"
+            )
         if num_dofs < 1:
             raise ValueError(f"num_dofs={num_dofs} is not allowed; allowed: >= 1")
         if related.numel() and (int(related.min()) < -1 or int(related.max()) >= num_dofs):
-            raise ValueError(f"related holds DoF indices in [{int(related.min())}, {int(related.max())}]; "
-                             f"allowed: -1 (padding) or [0, {num_dofs - 1}]")
+            raise ValueError(
+                f"related holds DoF indices in [{int(related.min())}, {int(related.max())}]; "
+                f"allowed: -1 (padding) or [0, {num_dofs - 1}]"
+            )
         if not hidden or any(h < 1 for h in hidden):
-            raise ValueError(f"hidden={list(hidden)} is not allowed; allowed: a non-empty list of widths "
-                             ">= 1")
+            raise ValueError(
+                f"hidden={list(hidden)} is not allowed; allowed: a non-empty list of widths >= 1"
+            )
         self.num_dofs = int(num_dofs)
         self.num_muscles, self.width = int(related.shape[0]), int(related.shape[1])
         self.input_scale = float(input_scale)
@@ -193,8 +204,15 @@ class MCNLoss(nn.Module):
     ``||tau_MCN - tau(a)||^2`` and ``||tau_MCN||^2`` in N^2 m^2, for the relative torque error).
     """
 
-    def __init__(self, groups: Sequence[Sequence[int]], num_muscles: int, w_reg: float = 0.01,
-                 w_imr: float = 0.1, imr_threshold: float = 0.1, torque_error_scale: float = 0.01) -> None:
+    def __init__(
+        self,
+        groups: Sequence[Sequence[int]],
+        num_muscles: int,
+        w_reg: float = 0.01,
+        w_imr: float = 0.1,
+        imr_threshold: float = 0.1,
+        torque_error_scale: float = 0.01,
+    ) -> None:
         super().__init__()
         for key, value in (("w_reg", w_reg), ("w_imr", w_imr), ("torque_error_scale", torque_error_scale)):
             if not value >= 0:
@@ -203,8 +221,9 @@ class MCNLoss(nn.Module):
         self.torque_error_scale = float(torque_error_scale)
         self.imr = IntramuscularRegularizer(groups, num_muscles, imr_threshold)
 
-    def forward(self, a: torch.Tensor, A: torch.Tensor, b: torch.Tensor,
-                tau_mcn: torch.Tensor) -> dict[str, torch.Tensor]:
+    def forward(
+        self, a: torch.Tensor, A: torch.Tensor, b: torch.Tensor, tau_mcn: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
         residual = tau_mcn - muscle_torque(A, b, a)
         regression = (residual * self.torque_error_scale).square().sum(-1).mean()
         activation = a.square().sum(-1).mean()
@@ -219,8 +238,9 @@ class MCNLoss(nn.Module):
         }
 
 
-def relative_torque_error(a: torch.Tensor, A: torch.Tensor, b: torch.Tensor,
-                          tau_mcn: torch.Tensor) -> torch.Tensor:
+def relative_torque_error(
+    a: torch.Tensor, A: torch.Tensor, b: torch.Tensor, tau_mcn: torch.Tensor
+) -> torch.Tensor:
     """Ratio of norms over the whole batch: ``sqrt(sum ||tau_MCN - tau(a)||^2 / sum ||tau_MCN||^2)``.
 
     A ratio of batch sums rather than a mean of per-sample ratios, so near-zero targets (a
@@ -237,5 +257,11 @@ def make_mcn(cfg: MCNConfig, related: torch.Tensor, num_dofs: int) -> MuscleCoor
 
 def make_mcn_loss(cfg: MCNConfig, groups: Sequence[Sequence[int]], num_muscles: int) -> MCNLoss:
     """The MCN loss with the weights of ``cfg``."""
-    return MCNLoss(groups, num_muscles, w_reg=cfg.w_reg, w_imr=cfg.w_imr, imr_threshold=cfg.imr_threshold,
-                   torque_error_scale=cfg.torque_error_scale)
+    return MCNLoss(
+        groups,
+        num_muscles,
+        w_reg=cfg.w_reg,
+        w_imr=cfg.w_imr,
+        imr_threshold=cfg.imr_threshold,
+        torque_error_scale=cfg.torque_error_scale,
+    )

@@ -39,8 +39,13 @@ class MCNTrainer:
     norm over all steps; ``num_tuples``, ``num_steps``.
     """
 
-    def __init__(self, mcn: MuscleCoordinationNetwork, cfg: Any, muscle_groups: Sequence[Sequence[int]],
-                 generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self,
+        mcn: MuscleCoordinationNetwork,
+        cfg: Any,
+        muscle_groups: Sequence[Sequence[int]],
+        generator: torch.Generator | None = None,
+    ) -> None:
         self.mcn = mcn
         self.cfg = cfg
         self.loss_fn = make_mcn_loss(cfg, muscle_groups, mcn.num_muscles).to(self.device)
@@ -69,15 +74,18 @@ class MCNTrainer:
         if missing:
             raise KeyError(f"MCN tuples lack keys {missing}; required: {list(TUPLE_KEYS)}")
         if tuples.batch_dims != 1 or tuples.batch_size[0] < 1:
-            raise ValueError(f"MCN tuples must have batch size [B] with B >= 1, "
-                             f"got {list(tuples.batch_size)}")
+            raise ValueError(
+                f"MCN tuples must have batch size [B] with B >= 1, got {list(tuples.batch_size)}"
+            )
         d, m = self.mcn.num_dofs, self.mcn.num_muscles
         b = tuples.batch_size[0]
         expected = {"A": (b, d, m), "b": (b, d), "tau_mcn": (b, d)}
         for key, shape in expected.items():
             if tuple(tuples[key].shape) != shape:
-                raise ValueError(f"MCN tuples[{key!r}] has shape {tuple(tuples[key].shape)}; "
-                                 f"expected {shape} (B, D={d} DoFs, M={m} muscles)")
+                raise ValueError(
+                    f"MCN tuples[{key!r}] has shape {tuple(tuples[key].shape)}; "
+                    f"expected {shape} (B, D={d} DoFs, M={m} muscles)"
+                )
         return tuples.select(*TUPLE_KEYS).to(self.device)
 
     def _forward_loss(self, batch: TensorDict) -> dict[str, torch.Tensor]:
@@ -115,9 +123,12 @@ class MCNTrainer:
     def _buffer_for(self, size: int) -> ReplayBuffer:
         """An empty buffer holding exactly ``size`` tuples; reused while the tuple count stays the same."""
         if self._buffer is None or self._buffer_size != size:
-            self._buffer = ReplayBuffer(storage=LazyTensorStorage(size, device=self.device),
-                                        sampler=SamplerWithoutReplacement(),
-                                        batch_size=self.cfg.minibatch_size, generator=self.generator)
+            self._buffer = ReplayBuffer(
+                storage=LazyTensorStorage(size, device=self.device),
+                sampler=SamplerWithoutReplacement(),
+                batch_size=self.cfg.minibatch_size,
+                generator=self.generator,
+            )
             self._buffer_size = size
         else:
             self._buffer.empty()
@@ -139,8 +150,11 @@ class MCNTrainer:
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        return {"mcn": self.mcn.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "num_updates": self.num_updates}
+        return {
+            "mcn": self.mcn.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "num_updates": self.num_updates,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.mcn.load_state_dict(state["mcn"])

@@ -52,8 +52,9 @@ class ObservationNormalizer(nn.Module):
     def update(self, obs: torch.Tensor) -> None:
         """Fold observations ``(..., obs_dim)`` into the running statistics."""
         if obs.shape[-1] != self.obs_dim:
-            raise ValueError(f"observations have {obs.shape[-1]} features; this normaliser has "
-                             f"{self.obs_dim}")
+            raise ValueError(
+                f"observations have {obs.shape[-1]} features; this normaliser has {self.obs_dim}"
+            )
         self.stats.update(obs.reshape(-1, self.obs_dim).double())
 
     def loc_scale(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -97,8 +98,12 @@ class PoseNet:
     head: GaussianHead
 
 
-def action_log_std(act_dim: int, log_std: float, log_std_upper_body: float,
-                   upper_body_mask: torch.Tensor | Sequence[bool] | None) -> torch.Tensor:
+def action_log_std(
+    act_dim: int,
+    log_std: float,
+    log_std_upper_body: float,
+    upper_body_mask: torch.Tensor | Sequence[bool] | None,
+) -> torch.Tensor:
     """Per-dim log std: ``log_std_upper_body`` where the mask is True, ``log_std`` elsewhere."""
     out = torch.full((act_dim,), float(log_std))
     if upper_body_mask is None:
@@ -112,8 +117,9 @@ def action_log_std(act_dim: int, log_std: float, log_std_upper_body: float,
 
 def make_mlp(in_features: int, out_features: int, hidden: Sequence[int], last_gain: float = 1.0) -> MLP:
     """ReLU MLP (TorchRL's :class:`MLP`); the last layer's init scaled by ``last_gain``."""
-    net = MLP(in_features=in_features, out_features=out_features, num_cells=list(hidden),
-              activation_class=nn.ReLU)
+    net = MLP(
+        in_features=in_features, out_features=out_features, num_cells=list(hidden), activation_class=nn.ReLU
+    )
     last = [m for m in net.modules() if isinstance(m, nn.Linear)][-1]
     with torch.no_grad():
         last.weight.mul_(last_gain)
@@ -121,8 +127,9 @@ def make_mlp(in_features: int, out_features: int, hidden: Sequence[int], last_ga
     return net
 
 
-def make_posenet(obs_dim: int, action_spec: Any, cfg: Any,
-                 upper_body_mask: torch.Tensor | Sequence[bool] | None = None) -> PoseNet:
+def make_posenet(
+    obs_dim: int, action_spec: Any, cfg: Any, upper_body_mask: torch.Tensor | Sequence[bool] | None = None
+) -> PoseNet:
     """Actor and critic for ``obs_dim`` observations and the env's (unbounded) ``action_spec``.
 
     ``cfg`` is the ``ppo`` group (:class:`exoplore.config.PPOConfig` or a DictConfig): ``hidden``,

@@ -34,7 +34,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 # RLlib's adaptive-KL rule (applied once per iteration).
-KL_HIGH, KL_LOW = 2.0, 0.5        # thresholds as multiples of kl_target
+KL_HIGH, KL_LOW = 2.0, 0.5  # thresholds as multiples of kl_target
 KL_INCREASE, KL_DECREASE = 1.5, 0.5
 # Floor on beta: at lr 5e-5 the KL often stays below target for many iterations in a row and
 # repeated halving would underflow float32 to 0, from which *1.5 can never recover.
@@ -48,8 +48,15 @@ class ClipKLPPOLoss(ClipPPOLoss):
     per-iteration rule. The old policy's Gaussian comes from the batch's "loc"/"scale".
     """
 
-    def __init__(self, actor_network: ProbabilisticActor, critic_network: ValueOperator, *, kl_coef: float,
-                 kl_target: float, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        actor_network: ProbabilisticActor,
+        critic_network: ValueOperator,
+        *,
+        kl_coef: float,
+        kl_target: float,
+        **kwargs: Any,
+    ) -> None:
         super().__init__(actor_network, critic_network, **kwargs)
         if not kl_coef >= 0:
             raise ValueError(f"kl_coef={kl_coef} is not allowed; allowed: >= 0")
@@ -61,12 +68,17 @@ class ClipKLPPOLoss(ClipPPOLoss):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         missing = [k for k in ("loc", "scale") if k not in tensordict.keys()]
         if missing:
-            raise KeyError(f"the batch lacks the behaviour policy's {missing}; collect with the PoseNet "
-                           "actor (it writes 'loc' and 'scale') so the KL penalty can be computed")
+            raise KeyError(
+                f"the batch lacks the behaviour policy's {missing}; collect with the PoseNet "
+                "actor (it writes 'loc' and 'scale') so the KL penalty can be computed"
+            )
         old_dist = self.actor_network.build_dist_from_params(tensordict.select("loc", "scale").clone())
         out = super().forward(tensordict)
-        params = (self.actor_network_params.to_module(self.actor_network, preserve_module_state=False)
-                  if self.functional else contextlib.nullcontext())
+        params = (
+            self.actor_network_params.to_module(self.actor_network, preserve_module_state=False)
+            if self.functional
+            else contextlib.nullcontext()
+        )
         with params:
             new_dist = self.actor_network.get_dist(tensordict.copy())
         kl = torch.distributions.kl_divergence(old_dist, new_dist).mean()
@@ -99,19 +111,33 @@ class PPO:
     default the global torch RNG, which checkpoints capture.
     """
 
-    def __init__(self, actor: ProbabilisticActor, critic: ValueOperator, cfg: Any,
-                 generator: torch.Generator | None = None) -> None:
+    def __init__(
+        self,
+        actor: ProbabilisticActor,
+        critic: ValueOperator,
+        cfg: Any,
+        generator: torch.Generator | None = None,
+    ) -> None:
         self.cfg = cfg
         self.actor, self.critic = actor, critic
         self.generator = generator
         self.advantage = GAE(gamma=cfg.gamma, lmbda=cfg.lmbda, value_network=critic, average_gae=False)
-        self.loss = ClipKLPPOLoss(actor, critic, kl_coef=cfg.kl_coef, kl_target=cfg.kl_target,
-                                  clip_epsilon=cfg.clip_epsilon, entropy_bonus=False, critic_coeff=1.0,
-                                  loss_critic_type="l2", normalize_advantage=True)
+        self.loss = ClipKLPPOLoss(
+            actor,
+            critic,
+            kl_coef=cfg.kl_coef,
+            kl_target=cfg.kl_target,
+            clip_epsilon=cfg.clip_epsilon,
+            entropy_bonus=False,
+            critic_coeff=1.0,
+            loss_critic_type="l2",
+            normalize_advantage=True,
+        )
         self.actor_params = [p for p in actor.parameters() if p.requires_grad]
         self.critic_params = [p for p in critic.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.Adam([{"params": self.actor_params}, {"params": self.critic_params}],
-                                          lr=cfg.lr)
+        self.optimizer = torch.optim.Adam(
+            [{"params": self.actor_params}, {"params": self.critic_params}], lr=cfg.lr
+        )
         self.num_updates = 0
 
     def set_iteration(self, iteration: int) -> float:
@@ -172,8 +198,11 @@ class PPO:
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        return {"optimizer": self.optimizer.state_dict(), "kl_coef": self.loss.kl_coef.clone(),
-                "num_updates": self.num_updates}
+        return {
+            "optimizer": self.optimizer.state_dict(),
+            "kl_coef": self.loss.kl_coef.clone(),
+            "num_updates": self.num_updates,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.optimizer.load_state_dict(state["optimizer"])
@@ -181,7 +210,8 @@ class PPO:
         self.num_updates = int(state["num_updates"])
 
 
-def make_ppo(actor: ProbabilisticActor, critic: ValueOperator, cfg: Any,
-             generator: torch.Generator | None = None) -> PPO:
+def make_ppo(
+    actor: ProbabilisticActor, critic: ValueOperator, cfg: Any, generator: torch.Generator | None = None
+) -> PPO:
     """The PPO learner with the hyperparameters of the ``ppo`` group ``cfg``."""
     return PPO(actor, critic, cfg, generator=generator)

@@ -41,12 +41,32 @@ LOG_DIRS = ("logs", "wandb")  # what the trackers write into a run dir (exoplore
 FRESH = "fresh"  # resume=fresh: start over in this run dir, deleting its checkpoints, logs and export
 # Config keys (or whole subtrees) a resumed run may change; see the module docstring for why.
 RESUME_SAFE_KEYS = (
-    "iterations", "checkpoint_every", "torch_threads", "update_threads", "resume", "init_from",
+    "iterations",
+    "checkpoint_every",
+    "torch_threads",
+    "update_threads",
+    "resume",
+    "init_from",
     "experiment_name",
-    "logger", "env.physics_threads", "env.num_envs", "env.phase0_sampler",
-    "ppo.lr", "ppo.lr_final", "ppo.lr_decay_iters", "ppo.epochs", "ppo.minibatch_size", "ppo.max_grad_norm",
-    "mcn.lr", "mcn.epochs", "mcn.minibatch_size", "mcn.max_grad_norm",
-    "assist.decay", "assist.length_frac", "assist.min_interval", "assist.off_below", "assist.min_terms",
+    "logger",
+    "env.physics_threads",
+    "env.num_envs",
+    "env.phase0_sampler",
+    "ppo.lr",
+    "ppo.lr_final",
+    "ppo.lr_decay_iters",
+    "ppo.epochs",
+    "ppo.minibatch_size",
+    "ppo.max_grad_norm",
+    "mcn.lr",
+    "mcn.epochs",
+    "mcn.minibatch_size",
+    "mcn.max_grad_norm",
+    "assist.decay",
+    "assist.length_frac",
+    "assist.min_interval",
+    "assist.off_below",
+    "assist.min_terms",
 )
 MISSING = "<absent>"
 MAX_VALUE_CHARS = 40
@@ -94,8 +114,9 @@ def start_fresh(run_dir: Path) -> None:
         (run_dir / GENERATOR_FILE).unlink()
         removed.append(run_dir / GENERATOR_FILE)
     if removed:
-        log.warning("resume=%s: starting over in %s; removed %s", FRESH, run_dir,
-                    ", ".join(p.name for p in removed))
+        log.warning(
+            "resume=%s: starting over in %s; removed %s", FRESH, run_dir, ", ".join(p.name for p in removed)
+        )
 
 
 def _from_folder(folder: Path, source: Path) -> ResumePoint | None:
@@ -103,8 +124,10 @@ def _from_folder(folder: Path, source: Path) -> ResumePoint | None:
     found, invalid = scan_checkpoints(folder)
     if found is None and invalid:
         bad = ", ".join(f"{p.name} ({why})" for p, why in invalid)
-        raise ConfigError(f"{folder} holds no valid checkpoint: {bad}; pass resume={FRESH} to start over "
-                          "(it deletes them, the logs and generator.pt) or remove them")
+        raise ConfigError(
+            f"{folder} holds no valid checkpoint: {bad}; pass resume={FRESH} to start over "
+            "(it deletes them, the logs and generator.pt) or remove them"
+        )
     for path, why in invalid:
         log.warning("skipping invalid checkpoint %s: %s", path, why)
     return None if found is None else ResumePoint(found[0], found[1], source)
@@ -134,10 +157,14 @@ def _from_resume_path(resume: str, key: str = "resume") -> ResumePoint:
             return point
     if not path.exists() and "/" not in resume:  # a bare word: a misspelt keyword rather than a path
         allowed = f"'{FRESH}', " if key == "resume" else ""
-        raise ConfigError(f"{key}={resume!r} is not allowed; allowed: {allowed}a checkpoint file, "
-                          "a folder of ckpt_<step>.pt files or a run dir")
-    raise FileNotFoundError(f"{key}={resume!r}: no valid checkpoint there (a ckpt_<step>.pt file, "
-                            f"a folder of them, or a run dir with {CHECKPOINT_DIR}/)")
+        raise ConfigError(
+            f"{key}={resume!r} is not allowed; allowed: {allowed}a checkpoint file, "
+            "a folder of ckpt_<step>.pt files or a run dir"
+        )
+    raise FileNotFoundError(
+        f"{key}={resume!r}: no valid checkpoint there (a ckpt_<step>.pt file, "
+        f"a folder of them, or a run dir with {CHECKPOINT_DIR}/)"
+    )
 
 
 # ------------------------------------------------------------------------------ compatibility
@@ -150,12 +177,15 @@ def check_compatible(point: ResumePoint, cfg: DictConfig) -> None:
     differing = [k for k in config_differences(stored, as_dict(cfg)) if not is_safe(k)]
     if differing:
         old, new = flatten(stored), flatten(as_dict(cfg))
-        changes = ", ".join(f"{k} ({short(old.get(k, MISSING))} -> {short(new.get(k, MISSING))})"
-                            for k in differing)
-        raise ConfigError(f"resume: {point.source} (iteration {point.iteration}) was trained with another "
-                          f"config; differing keys: {changes}; a resume may change only "
-                          f"{', '.join(RESUME_SAFE_KEYS)}; use another run dir (hydra.run.dir=...) for "
-                          f"this config, or resume={FRESH} to start over here")
+        changes = ", ".join(
+            f"{k} ({short(old.get(k, MISSING))} -> {short(new.get(k, MISSING))})" for k in differing
+        )
+        raise ConfigError(
+            f"resume: {point.source} (iteration {point.iteration}) was trained with another "
+            f"config; differing keys: {changes}; a resume may change only "
+            f"{', '.join(RESUME_SAFE_KEYS)}; use another run dir (hydra.run.dir=...) for "
+            f"this config, or resume={FRESH} to start over here"
+        )
 
 
 def stored_config(state: dict[str, Any]) -> dict[str, Any] | None:
@@ -204,4 +234,4 @@ def is_safe(key: str) -> bool:
 
 def short(value: Any) -> str:
     text = repr(value) if value is not MISSING else MISSING
-    return text if len(text) <= MAX_VALUE_CHARS else f"{text[:MAX_VALUE_CHARS - 3]}..."
+    return text if len(text) <= MAX_VALUE_CHARS else f"{text[: MAX_VALUE_CHARS - 3]}..."

@@ -120,8 +120,10 @@ def torch_threads(n: int) -> Iterator[None]:
 
 
 def _leaf_means(td: TensorDictBase, prefix: str) -> dict[str, float]:
-    return {f"{prefix}/{'/'.join(k) if isinstance(k, tuple) else k}": float(v.float().mean())
-            for k, v in td.items(include_nested=True, leaves_only=True)}
+    return {
+        f"{prefix}/{'/'.join(k) if isinstance(k, tuple) else k}": float(v.float().mean())
+        for k, v in td.items(include_nested=True, leaves_only=True)
+    }
 
 
 def _step_key(batch: TensorDictBase, *key: str) -> TensorDictBase | torch.Tensor | None:
@@ -199,8 +201,15 @@ class Trainer:
     trainer finds it (:func:`exoplore.learn.resume.find_resume`).
     """
 
-    def __init__(self, cfg: DictConfig, env: EnvBase, run_dir: str | Path, tracker: Any = None,
-                 progress: bool = True, resume: ResumePoint | None | object = FIND) -> None:
+    def __init__(
+        self,
+        cfg: DictConfig,
+        env: EnvBase,
+        run_dir: str | Path,
+        tracker: Any = None,
+        progress: bool = True,
+        resume: ResumePoint | None | object = FIND,
+    ) -> None:
         self.cfg = cfg
         self.env = env
         self.base_env = getattr(env, "base_env", env)
@@ -213,15 +222,18 @@ class Trainer:
         self.num_envs = int(env.batch_size[0])
         fpb = int(cfg.ppo.frames_per_batch)
         if fpb % self.num_envs:
-            raise ConfigError(f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
-                              f"env.num_envs={self.num_envs}")
+            raise ConfigError(
+                f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
+                f"env.num_envs={self.num_envs}"
+            )
         self.control_hz = float(cfg.env.control_hz)
         self.update_threads = resolve_threads(cfg.get("update_threads", 1))
 
         self._seed_everything(int(cfg.seed))
         obs_dim = int(env.observation_spec["observation"].shape[-1])
-        self.posenet = make_posenet(obs_dim, env.action_spec, cfg.ppo,
-                                    getattr(self.base_env, "upper_body_action_mask", None))
+        self.posenet = make_posenet(
+            obs_dim, env.action_spec, cfg.ppo, getattr(self.base_env, "upper_body_action_mask", None)
+        )
         self.ppo = make_ppo(self.posenet.actor, self.posenet.critic, cfg.ppo)
         self.mcn = getattr(self.base_env, "mcn", None)
         self.mcn_trainer = None
@@ -248,15 +260,21 @@ class Trainer:
             self.curriculum.apply(0)
         # before anything is logged: rows a killed run wrote past its last checkpoint are redone now
         truncate_scalar_logs(self.run_dir, 0 if resume is None else resume.iteration)
-        self.collector = Collector(env, self.posenet.actor, frames_per_batch=fpb, total_frames=-1,
-                                   exploration_type=ExplorationType.RANDOM,
-                                   auto_register_policy_transforms=False)
+        self.collector = Collector(
+            env,
+            self.posenet.actor,
+            frames_per_batch=fpb,
+            total_frames=-1,
+            exploration_type=ExplorationType.RANDOM,
+            auto_register_policy_transforms=False,
+        )
         self._batches = iter(self.collector)
         if resume is not None:  # after the collector, so its start-up reset does not shift any RNG
             self.load_state_dict(resume.state)
             self._last_saved = self.iteration
-            log.info("resumed at iteration %d (%d frames) from %s", self.iteration, self.frames,
-                     resume.source)
+            log.info(
+                "resumed at iteration %d (%d frames) from %s", self.iteration, self.frames, resume.source
+            )
         elif cfg.get("init_from"):
             self.load_networks(find_init(cfg.init_from))
 
@@ -269,12 +287,21 @@ class Trainer:
             if self.mcn is not None and state.get("mcn_trainer") is not None:
                 self.mcn.load_state_dict(state["mcn_trainer"]["mcn"])
         except RuntimeError as err:  # torch's size-mismatch report
-            raise ConfigError(f"init_from={str(point.source)!r}: its networks do not fit this config "
-                              f"(observation, action or hidden sizes): {str(err).splitlines()[0]}") from None
-        self.init_source = {"path": str(point.source), "iteration": int(point.iteration),
-                            "frames": int(state["frames"])}
-        log.info("networks from %s (iteration %d, %d frames); training starts at iteration 0",
-                 point.source, point.iteration, state["frames"])
+            raise ConfigError(
+                f"init_from={str(point.source)!r}: its networks do not fit this config "
+                f"(observation, action or hidden sizes): {str(err).splitlines()[0]}"
+            ) from None
+        self.init_source = {
+            "path": str(point.source),
+            "iteration": int(point.iteration),
+            "frames": int(state["frames"]),
+        }
+        log.info(
+            "networks from %s (iteration %d, %d frames); training starts at iteration 0",
+            point.source,
+            point.iteration,
+            state["frames"],
+        )
 
     # ------------------------------------------------------------------------------ setup
     def _seed_everything(self, seed: int) -> None:
@@ -303,9 +330,15 @@ class Trainer:
         self.collector.update_policy_weights_()
 
         metrics.update(self._batch_metrics(batch))
-        metrics.update({"time/collect_s": t_collect, "time/learn_s": t_learn,
-                        "time/env_steps_per_s": batch.numel() / max(t_collect, 1e-9),
-                        "frames": float(self.frames), "iteration": float(self.iteration)})
+        metrics.update(
+            {
+                "time/collect_s": t_collect,
+                "time/learn_s": t_learn,
+                "time/env_steps_per_s": batch.numel() / max(t_collect, 1e-9),
+                "frames": float(self.frames),
+                "iteration": float(self.iteration),
+            }
+        )
         if self.tracker is not None:
             self.tracker.log(metrics, step=self.iteration)
         if self.iteration % int(self.cfg.checkpoint_every) == 0:
@@ -318,8 +351,9 @@ class Trainer:
         if self.mcn_trainer is not None:
             tuples = _step_key(batch, "mcn")
             if tuples is None:
-                raise KeyError("the env has an MCN but its steps carry no ('mcn', 'A' | 'b' | 'tau_mcn') "
-                               "tuples")
+                raise KeyError(
+                    "the env has an MCN but its steps carry no ('mcn', 'A' | 'b' | 'tau_mcn') tuples"
+                )
             tuples = tuples.select(*TUPLE_KEYS).reshape(-1)
             metrics.update({f"mcn/{k}": v for k, v in self.mcn_trainer.update(tuples).items()})
         self.posenet.normalizer.update(batch["observation"])
@@ -329,10 +363,14 @@ class Trainer:
         reward = batch["next", "reward"].squeeze(-1)
         done = batch["next", "done"].squeeze(-1)
         lengths, returns = self.episodes.update(done, reward)
-        out = {"train/reward": float(reward.mean()), "train/episodes": float(lengths.numel()),
-               "train/episode_length_s": float(lengths.double().mean()) / self.control_hz
-               if lengths.numel() else math.nan,
-               "train/episode_return": float(returns.mean()) if returns.numel() else math.nan}
+        out = {
+            "train/reward": float(reward.mean()),
+            "train/episodes": float(lengths.numel()),
+            "train/episode_length_s": float(lengths.double().mean()) / self.control_hz
+            if lengths.numel()
+            else math.nan,
+            "train/episode_return": float(returns.mean()) if returns.numel() else math.nan,
+        }
         terms = _step_key(batch, "reward_terms")
         if terms is not None:
             out.update(_leaf_means(terms, "reward_terms"))
@@ -345,8 +383,12 @@ class Trainer:
         out.update(unstable_resets(batch, done))
         for name, (key, prefix) in EPISODE_SAMPLERS.items():
             out.update(self._feed_sampler(getattr(self, name), key, prefix, batch, done, lengths))
-        out.update(self._update_root_assist(out["train/episode_length_all_s"], {
-            k.removeprefix("reward_terms/"): v for k, v in out.items() if k.startswith("reward_terms/")}))
+        out.update(
+            self._update_root_assist(
+                out["train/episode_length_all_s"],
+                {k.removeprefix("reward_terms/"): v for k, v in out.items() if k.startswith("reward_terms/")},
+            )
+        )
         return out
 
     def _update_root_assist(self, mean_episode_s: float, term_means: dict[str, float]) -> dict[str, float]:
@@ -358,8 +400,9 @@ class Trainer:
         changed = assist.update(self.iteration, mean_episode_s, horizon, term_means)
         return {"assist/level": float(assist.level), "assist/decayed": float(changed)}
 
-    def _feed_sampler(self, sampler, key: str, prefix: str, batch: TensorDictBase, done: torch.Tensor,
-                      lengths: torch.Tensor) -> dict[str, float]:
+    def _feed_sampler(
+        self, sampler, key: str, prefix: str, batch: TensorDictBase, done: torch.Tensor, lengths: torch.Tensor
+    ) -> dict[str, float]:
         """Give an episode sampler (pathology severity, start phase) each finished episode's
         (``("info", key)``, length), so the adaptive mode draws more of the values the policy
         falls at. Returns, if adaptive, each bin's draw probability and mean episode length (s;
@@ -376,8 +419,12 @@ class Trainer:
         if sampler.mode != "adaptive":
             return {}
         out = {f"{prefix}/bin_p/{b}": float(p) for b, p in enumerate(sampler.bin_probabilities())}
-        out.update({f"{prefix}/bin_len/{b}": float(n) / self.control_hz if seen else math.nan
-                    for b, (n, seen) in enumerate(zip(sampler.bin_length, sampler.bin_seen, strict=True))})
+        out.update(
+            {
+                f"{prefix}/bin_len/{b}": float(n) / self.control_hz if seen else math.nan
+                for b, (n, seen) in enumerate(zip(sampler.bin_length, sampler.bin_seen, strict=True))
+            }
+        )
         return out
 
     # ------------------------------------------------------------------------------- the loop
@@ -395,16 +442,23 @@ class Trainer:
                 while self.iteration < total and not stop.requested:
                     metrics = self.step()
                     bar.update(1)
-                    bar.set_postfix(reward=f"{metrics['train/reward']:.3f}",
-                                    sps=f"{metrics['time/env_steps_per_s']:.0f}",
-                                    learn=f"{metrics['time/learn_s']:.2f}s", refresh=False)
+                    bar.set_postfix(
+                        reward=f"{metrics['train/reward']:.3f}",
+                        sps=f"{metrics['time/env_steps_per_s']:.0f}",
+                        learn=f"{metrics['time/learn_s']:.2f}s",
+                        refresh=False,
+                    )
                 if stop.requested:
                     log.info("stopped by %s after iteration %d", stop.requested, self.iteration)
         finally:
             bar.close()
             if self._dirty:
-                log.warning("stopped inside iteration %d's update: not checkpointing a half-applied update; "
-                            "the last checkpoint is iteration %s", self.iteration + 1, self._last_saved)
+                log.warning(
+                    "stopped inside iteration %d's update: not checkpointing a half-applied update; "
+                    "the last checkpoint is iteration %s",
+                    self.iteration + 1,
+                    self._last_saved,
+                )
             elif self._last_saved != self.iteration:
                 self.save()
         return metrics
@@ -423,8 +477,10 @@ class Trainer:
             "ppo": self.ppo.state_dict(),
             "mcn_trainer": None if self.mcn_trainer is None else self.mcn_trainer.state_dict(),
             "curriculum": self.curriculum.state_dict(),
-            **{name: None if getattr(self, name) is None else getattr(self, name).state_dict()
-               for name in EPISODE_SAMPLERS},
+            **{
+                name: None if getattr(self, name) is None else getattr(self, name).state_dict()
+                for name in EPISODE_SAMPLERS
+            },
             "root_assist": None if self.root_assist is None else self.root_assist.state_dict(),
             "rng": capture_rng_state(),
             "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
@@ -465,16 +521,27 @@ class Trainer:
 
     def export(self, path: str | Path | None = None) -> Path:
         """Export the generator (PoseNet mean + MCN + normaliser) for rollouts."""
-        meta = {"iteration": self.iteration, "frames": self.frames, "init_from": self.init_source,
-                "control_hz": self.control_hz,
-                "experiment_name": str(self.cfg.get("experiment_name", "")), "seed": int(self.cfg.seed),
-                "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg)}
-        return export_generator(path or self.run_dir / GENERATOR_FILE, self.posenet.actor, self.mcn,
-                                self.posenet.normalizer, meta)
+        meta = {
+            "iteration": self.iteration,
+            "frames": self.frames,
+            "init_from": self.init_source,
+            "control_hz": self.control_hz,
+            "experiment_name": str(self.cfg.get("experiment_name", "")),
+            "seed": int(self.cfg.seed),
+            "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
+        }
+        return export_generator(
+            path or self.run_dir / GENERATOR_FILE, self.posenet.actor, self.mcn, self.posenet.normalizer, meta
+        )
 
 
-def run(cfg: DictConfig, run_dir: str | Path, env_factory: Callable[[DictConfig], EnvBase] | None = None,
-        progress: bool = True, resume: ResumePoint | None | object = FIND) -> Path:
+def run(
+    cfg: DictConfig,
+    run_dir: str | Path,
+    env_factory: Callable[[DictConfig], EnvBase] | None = None,
+    progress: bool = True,
+    resume: ResumePoint | None | object = FIND,
+) -> Path:
     """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path.
 
     ``env_factory(cfg) -> env`` builds the batched env (default:
@@ -491,8 +558,14 @@ def run(cfg: DictConfig, run_dir: str | Path, env_factory: Callable[[DictConfig]
     torch.manual_seed(int(cfg.seed))  # the env may initialise its MCN when it is built
     env = env_factory(cfg)
     try:
-        with Tracker(cfg.logger, run_dir, config=cfg, run_name=str(cfg.get("experiment_name", "run")),
-                     group=sweep_group(), resume_step=0 if resume is None else resume.iteration) as tracker:
+        with Tracker(
+            cfg.logger,
+            run_dir,
+            config=cfg,
+            run_name=str(cfg.get("experiment_name", "run")),
+            group=sweep_group(),
+            resume_step=0 if resume is None else resume.iteration,
+        ) as tracker:
             trainer = Trainer(cfg, env, run_dir, tracker, progress=progress, resume=resume)
             try:
                 trainer.train()

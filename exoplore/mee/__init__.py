@@ -40,7 +40,17 @@ def validate_mee_config(cfg: Mapping[str, Any]) -> None:
 GROUP_VALIDATORS["mee"] = validate_mee_config
 
 __all__ = [
-    "METABOLIC_MODELS", "MetabolicModel", "MuscleTable", "STATE_KEYS", "AlphaBetaMEE", "Bhargava2004MEE",
-    "Umberger2010MEE", "SumSquaredMEE", "make_metabolic_model", "validate_mee_config",
-    "active_force_length", "muscle_geometry", "max_isometric_force",
+    "METABOLIC_MODELS",
+    "MetabolicModel",
+    "MuscleTable",
+    "STATE_KEYS",
+    "AlphaBetaMEE",
+    "Bhargava2004MEE",
+    "Umberger2010MEE",
+    "SumSquaredMEE",
+    "make_metabolic_model",
+    "validate_mee_config",
+    "active_force_length",
+    "muscle_geometry",
+    "max_isometric_force",
 ]

@@ -23,4 +23,4 @@ class AlphaBetaMEE(MetabolicModel):
     def per_muscle(self, state: Mapping[str, torch.Tensor]) -> torch.Tensor:
         # clamp: a fractional beta on a slightly negative activation would give NaN
         a = torch.clamp(self.read(state, ACTIVATION), min=0.0)
-        return self.mass.to(a) ** self.alpha * a ** self.beta
+        return self.mass.to(a) ** self.alpha * a**self.beta

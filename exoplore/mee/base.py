@@ -28,6 +28,7 @@ ACTIVE_FORCE = "active_force"  # N, contractile-element force (>= 0)
 PASSIVE_FORCE = "passive_force"  # N, parallel-elastic force (>= 0)
 STATE_KEYS = (ACTIVATION, EXCITATION, FIBER_LENGTH, FIBER_VELOCITY, ACTIVE_FORCE, PASSIVE_FORCE)
 
+
 class MetabolicModel(torch.nn.Module):
     """Base: holds the muscle table as buffers; subclasses implement ``per_muscle``."""
 
@@ -54,8 +55,10 @@ class MetabolicModel(torch.nn.Module):
         try:
             return state[key]
         except KeyError:
-            raise KeyError(f"{type(self).__name__} needs muscle state '{key}' "
-                           f"(needs: {', '.join(self.in_keys)}; see exoplore/mee/base.py)") from None
+            raise KeyError(
+                f"{type(self).__name__} needs muscle state '{key}' "
+                f"(needs: {', '.join(self.in_keys)}; see exoplore/mee/base.py)"
+            ) from None
 
 
 def cot_unit(name: str) -> str:

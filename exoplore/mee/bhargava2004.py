@@ -38,23 +38,39 @@ from exoplore.sim.muscle_geometry import MuscleTable, active_force_length
 
 def maintenance_length_dependence(l_norm: torch.Tensor) -> torch.Tensor:
     """Bhargava's g(l): 0.5 up to 0.5 L0, rising to 1 at L0, falling to 0 at 1.5 L0."""
-    return torch.where(l_norm <= 0.5, torch.full_like(l_norm, 0.5),
-                       torch.where(l_norm <= 1.0, l_norm,
-                                   torch.where(l_norm <= 1.5, 3.0 - 2.0 * l_norm, torch.zeros_like(l_norm))))
+    return torch.where(
+        l_norm <= 0.5,
+        torch.full_like(l_norm, 0.5),
+        torch.where(
+            l_norm <= 1.0, l_norm, torch.where(l_norm <= 1.5, 3.0 - 2.0 * l_norm, torch.zeros_like(l_norm))
+        ),
+    )
 
 
 @METABOLIC_MODELS.register("bhargava2004")
 class Bhargava2004MEE(MetabolicModel):
     in_keys = (ACTIVATION, EXCITATION, FIBER_LENGTH, FIBER_VELOCITY, ACTIVE_FORCE)
 
-    def __init__(self, muscles: MuscleTable, activation_slow: float = 40.0, activation_fast: float = 133.0,
-                 maintenance_slow: float = 74.0, maintenance_fast: float = 111.0,
-                 include_negative_work: bool = True, min_heat_rate: float = 1.0,
-                 forbid_negative_total: bool = True) -> None:
+    def __init__(
+        self,
+        muscles: MuscleTable,
+        activation_slow: float = 40.0,
+        activation_fast: float = 133.0,
+        maintenance_slow: float = 74.0,
+        maintenance_fast: float = 111.0,
+        include_negative_work: bool = True,
+        min_heat_rate: float = 1.0,
+        forbid_negative_total: bool = True,
+    ) -> None:
         super().__init__(muscles)
-        check_nonneg("mee", activation_slow=activation_slow, activation_fast=activation_fast,
-                     maintenance_slow=maintenance_slow, maintenance_fast=maintenance_fast,
-                     min_heat_rate=min_heat_rate)
+        check_nonneg(
+            "mee",
+            activation_slow=activation_slow,
+            activation_fast=activation_fast,
+            maintenance_slow=maintenance_slow,
+            maintenance_fast=maintenance_fast,
+            min_heat_rate=min_heat_rate,
+        )
         self.a_s, self.a_f = float(activation_slow), float(activation_fast)
         self.m_s, self.m_f = float(maintenance_slow), float(maintenance_fast)
         self.include_negative_work = bool(include_negative_work)

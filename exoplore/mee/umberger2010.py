@@ -38,12 +38,23 @@ from exoplore.sim.muscle_geometry import MuscleTable, active_force_length
 class Umberger2010MEE(MetabolicModel):
     in_keys = (ACTIVATION, EXCITATION, FIBER_LENGTH, FIBER_VELOCITY, ACTIVE_FORCE)
 
-    def __init__(self, muscles: MuscleTable, aerobic_factor: float = 1.5, lengthening_factor: float = 0.3,
-                 max_slow_shortening_heat: float = 100.0, min_heat_rate: float = 1.0,
-                 include_negative_work: bool = False) -> None:
+    def __init__(
+        self,
+        muscles: MuscleTable,
+        aerobic_factor: float = 1.5,
+        lengthening_factor: float = 0.3,
+        max_slow_shortening_heat: float = 100.0,
+        min_heat_rate: float = 1.0,
+        include_negative_work: bool = False,
+    ) -> None:
         super().__init__(muscles)
-        check_nonneg("mee", aerobic_factor=aerobic_factor, lengthening_factor=lengthening_factor,
-                     max_slow_shortening_heat=max_slow_shortening_heat, min_heat_rate=min_heat_rate)
+        check_nonneg(
+            "mee",
+            aerobic_factor=aerobic_factor,
+            lengthening_factor=lengthening_factor,
+            max_slow_shortening_heat=max_slow_shortening_heat,
+            min_heat_rate=min_heat_rate,
+        )
         self.aerobic_factor = float(aerobic_factor)
         self.lengthening_factor = float(lengthening_factor)
         self.max_slow_shortening_heat = float(max_slow_shortening_heat)
@@ -62,13 +73,13 @@ class Umberger2010MEE(MetabolicModel):
 
         big_a = torch.where(u > a, u, 0.5 * (u + a))
         h_am0 = 128.0 * (1.0 - r) + 25.0
-        h_am = s * big_a ** 0.6 * torch.where(long_fibre, 0.4 * h_am0 + 0.6 * h_am0 * f_l, h_am0)
+        h_am = s * big_a**0.6 * torch.where(long_fibre, 0.4 * h_am0 + 0.6 * h_am0 * f_l, h_am0)
 
         vmax_fast = self.vmax.to(a)
         alpha_slow = 100.0 / (vmax_fast / 2.5)
         alpha_fast = 153.0 / vmax_fast
         slow = torch.clamp(-alpha_slow * vbar, max=self.max_slow_shortening_heat)
-        shortening = s * big_a ** 2 * (slow * r - alpha_fast * vbar * (1.0 - r))
+        shortening = s * big_a**2 * (slow * r - alpha_fast * vbar * (1.0 - r))
         lengthening = s * big_a * (self.lengthening_factor * alpha_slow * vbar)
         h_sl = torch.where(vbar <= 0, shortening, lengthening)
         h_sl = torch.where(long_fibre, h_sl * f_l, h_sl)

@@ -352,5 +352,7 @@ def require_valid(
     reasons = failure_counts(dataset_dir)
     why = ", ".join(f"{r}: {c}" for r, c in reasons.items()) if reasons else "NaN/inf CoT"
     missing = f", {data.n_missing} not simulated yet" if data.n_missing else ""
-    raise ValueError(f"{key}={str(dataset_dir)!r}: {len(data)} valid samples (need >= {need}): "
-                     f"{data.n_nan_dropped} failed ({why}){missing}")
+    raise ValueError(
+        f"{key}={str(dataset_dir)!r}: {len(data)} valid samples (need >= {need}): "
+        f"{data.n_nan_dropped} failed ({why}){missing}"
+    )

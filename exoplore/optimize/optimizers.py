@@ -308,5 +308,3 @@ class AdamMultiStart:
         with torch.no_grad():
             z = obj.from_unit(torch.sigmoid(theta)).numpy()
         return _finish(obj, z, "adam", start, feasibility_tol=1e-6)
-
-

@@ -42,8 +42,10 @@ def make_pathology(cfg: Mapping[str, Any] | str, seed: int = 0) -> PathologySetu
         raise ConfigError(f"{err} (sampler options: {', '.join(SAMPLER_KEYS)})") from None
     preset = build(PATHOLOGIES, spec)
     if not isinstance(preset, Pathology):
-        raise ConfigError(f"pathology factory {spec.get('_target_', spec.get('name'))!r} returned "
-                          f"{type(preset).__name__}, expected exoplore.pathology.Pathology")
+        raise ConfigError(
+            f"pathology factory {spec.get('_target_', spec.get('name'))!r} returned "
+            f"{type(preset).__name__}, expected exoplore.pathology.Pathology"
+        )
 
     severity = sampler_cfg.pop("severity", None)
     lo, hi = preset.severity_range
@@ -51,20 +53,24 @@ def make_pathology(cfg: Mapping[str, Any] | str, seed: int = 0) -> PathologySetu
         severity = [lo, hi] if lo < hi else lo
     if isinstance(severity, (list, tuple)):
         if len(severity) != 2 or not severity[0] <= severity[1]:
-            raise ConfigError(f"pathology.severity={list(severity)} is not allowed; "
-                              "allowed: [low, high] with low <= high")
+            raise ConfigError(
+                f"pathology.severity={list(severity)} is not allowed; allowed: [low, high] with low <= high"
+            )
         preset.check_severity(severity)
         mode = sampler_cfg.pop("sampling", "uniform")
         if mode == "fixed":
-            raise ConfigError("pathology.sampling=fixed needs one severity value, "
-                              f"got the range {list(severity)}")
+            raise ConfigError(
+                f"pathology.sampling=fixed needs one severity value, got the range {list(severity)}"
+            )
         low, high, value = float(severity[0]), float(severity[1]), None
     else:
         preset.check_severity(severity)
         mode = sampler_cfg.pop("sampling", "fixed")
         if mode != "fixed":
-            raise ConfigError(f"pathology.sampling={mode!r} needs a [low, high] severity range, "
-                              f"got the single value {severity!r}; allowed: {', '.join(MODES)}")
+            raise ConfigError(
+                f"pathology.sampling={mode!r} needs a [low, high] severity range, "
+                f"got the single value {severity!r}; allowed: {', '.join(MODES)}"
+            )
         low = high = value = float(severity)
     sampler = SeveritySampler(low, high, mode=mode, value=value, seed=seed, **sampler_cfg)
     return PathologySetup(preset, sampler)
@@ -77,5 +83,11 @@ def validate_pathology_config(cfg: Mapping[str, Any]) -> None:
 
 GROUP_VALIDATORS["pathology"] = validate_pathology_config
 
-__all__ = ["PATHOLOGIES", "Pathology", "PathologySetup", "SeveritySampler", "make_pathology",
-           "validate_pathology_config"]
+__all__ = [
+    "PATHOLOGIES",
+    "Pathology",
+    "PathologySetup",
+    "SeveritySampler",
+    "make_pathology",
+    "validate_pathology_config",
+]

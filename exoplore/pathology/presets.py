@@ -61,20 +61,27 @@ class Pathology:
         lo, hi = self.severity_range
         bad = ~np.isfinite(s) | (s < lo - _TOL) | (s > hi + _TOL)
         if bad.any():
-            raise ConfigError(f"pathology '{self.name}': severity {float(s[bad][0])!r} is outside its "
-                              f"range [{lo}, {hi}]")
+            raise ConfigError(
+                f"pathology '{self.name}': severity {float(s[bad][0])!r} is outside its range [{lo}, {hi}]"
+            )
         return s
 
     def indices(self, actuator_names: Sequence[str]) -> np.ndarray:
         lookup = {n: i for i, n in enumerate(actuator_names)}
         missing = [n for n in self.actuators if n not in lookup]
         if missing:
-            raise KeyError(f"pathology '{self.name}': actuators {missing} not in the model "
-                           f"({len(lookup)} actuators)")
+            raise KeyError(
+                f"pathology '{self.name}': actuators {missing} not in the model ({len(lookup)} actuators)"
+            )
         return np.array([lookup[n] for n in self.actuators], dtype=np.int64)
 
-    def apply(self, gainprm: np.ndarray, biasprm: np.ndarray, actuator_names: Sequence[str],
-              severity: float | Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def apply(
+        self,
+        gainprm: np.ndarray,
+        biasprm: np.ndarray,
+        actuator_names: Sequence[str],
+        severity: float | Sequence[float] | np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Modified copies ``(gainprm, biasprm)`` of shape ``(N, nu, P)``, one severity per sim.
 
         ``gainprm``/``biasprm``: base params ``(nu, P)`` (shared, broadcast to N) or ``(N, nu, P)``;
@@ -82,8 +89,10 @@ class Pathology:
         """
         gainprm, biasprm = np.asarray(gainprm, dtype=np.float64), np.asarray(biasprm, dtype=np.float64)
         if gainprm.shape != biasprm.shape or gainprm.ndim not in (2, 3) or gainprm.shape[-1] < 4:
-            raise ValueError(f"gainprm {gainprm.shape} and biasprm {biasprm.shape} must both be "
-                             "(nu, P) or (N, nu, P) with P >= 4")
+            raise ValueError(
+                f"gainprm {gainprm.shape} and biasprm {biasprm.shape} must both be "
+                "(nu, P) or (N, nu, P) with P >= 4"
+            )
         if gainprm.shape[-2] != len(actuator_names):
             raise ValueError(f"{len(actuator_names)} actuator names for {gainprm.shape[-2]} actuators")
         s = self.check_severity(severity)
@@ -148,5 +157,6 @@ def equinus() -> Pathology:
 @PATHOLOGIES.register("crouch")
 def crouch(include_iliacus: bool = False) -> Pathology:
     """Psoas contracture: L0 x c, c in [0.55, 1]; ``include_iliacus`` adds the iliacus."""
-    return Pathology("crouch", "contracture", ("psoas", "iliacus") if include_iliacus else ("psoas",),
-                     (0.55, 1.0))
+    return Pathology(
+        "crouch", "contracture", ("psoas", "iliacus") if include_iliacus else ("psoas",), (0.55, 1.0)
+    )

@@ -26,9 +26,19 @@ MODES = ("fixed", "uniform", "adaptive")
 
 
 class SeveritySampler:
-    def __init__(self, low: float, high: float, mode: str = "uniform", value: float | None = None,
-                 bins: int = 8, temperature: float = 0.5, uniform_mix: float = 0.1, ema: float = 0.1,
-                 seed: int = 0, key: str = "pathology") -> None:
+    def __init__(
+        self,
+        low: float,
+        high: float,
+        mode: str = "uniform",
+        value: float | None = None,
+        bins: int = 8,
+        temperature: float = 0.5,
+        uniform_mix: float = 0.1,
+        ema: float = 0.1,
+        seed: int = 0,
+        key: str = "pathology",
+    ) -> None:
         # key: the config node named in error messages
         if mode not in MODES:
             raise ConfigError(f"{key}.sampling={mode!r} is not allowed; allowed: {', '.join(MODES)}")
@@ -96,14 +106,21 @@ class SeveritySampler:
 
     # ---------------------------------------------------------------------- checkpoint
     def state_dict(self) -> dict[str, Any]:
-        return {"bin_length": self.bin_length.clone(), "bin_seen": self.bin_seen.clone(),
-                "generator": self.generator.get_state(), "bins": self.bins,
-                "range": (self.low, self.high), "mode": self.mode}
+        return {
+            "bin_length": self.bin_length.clone(),
+            "bin_seen": self.bin_seen.clone(),
+            "generator": self.generator.get_state(),
+            "bins": self.bins,
+            "range": (self.low, self.high),
+            "mode": self.mode,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state["bins"] != self.bins or tuple(state["range"]) != (self.low, self.high):
-            raise ValueError(f"sampler checkpoint has {state['bins']} bins over {tuple(state['range'])}; "
-                             f"this sampler has {self.bins} over {(self.low, self.high)}")
+            raise ValueError(
+                f"sampler checkpoint has {state['bins']} bins over {tuple(state['range'])}; "
+                f"this sampler has {self.bins} over {(self.low, self.high)}"
+            )
         self.bin_length = state["bin_length"].clone().double()
         self.bin_seen = state["bin_seen"].clone().bool()
         self.generator.set_state(state["generator"])

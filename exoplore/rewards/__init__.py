@@ -15,8 +15,20 @@ from exoplore.rewards.hei import AssistReward, HEIReward, NoReward
 GROUP_VALIDATORS["reward"] = validate_reward_config
 
 __all__ = [
-    "REWARD_TERMS", "RewardTerm", "RewardComposer", "WeightRamp", "keys",
-    "StepReward", "VelocityReward", "HeadReward", "SwayReward", "GaitReward",
-    "ArmReward", "EnergyReward", "HEIReward", "AssistReward", "NoReward",
+    "REWARD_TERMS",
+    "RewardTerm",
+    "RewardComposer",
+    "WeightRamp",
+    "keys",
+    "StepReward",
+    "VelocityReward",
+    "HeadReward",
+    "SwayReward",
+    "GaitReward",
+    "ArmReward",
+    "EnergyReward",
+    "HEIReward",
+    "AssistReward",
+    "NoReward",
     "validate_reward_config",
 ]

@@ -24,8 +24,9 @@ class ArmReward(RewardTerm):
         super().__init__()
         check_positive("reward.arm", k_arm=k_arm)
         if not 0.0 <= floor <= cap <= 1.0:
-            raise ConfigError(f"reward.arm floor={floor!r}, cap={cap!r} are not allowed; "
-                              "allowed: 0 <= floor <= cap <= 1")
+            raise ConfigError(
+                f"reward.arm floor={floor!r}, cap={cap!r} are not allowed; allowed: 0 <= floor <= cap <= 1"
+            )
         self.k_arm, self.floor, self.cap = float(k_arm), float(floor), float(cap)
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:

@@ -45,10 +45,15 @@ class WeightRamp:
             value = getattr(self, key)
             if not (isinstance(value, (int, float)) and math.isfinite(value)):
                 raise ConfigError(f"curriculum {key}={value!r} is not allowed; allowed: a finite number")
-        if not (isinstance(self.from_iter, int) and isinstance(self.to_iter, int)
-                and 0 <= self.from_iter <= self.to_iter):
-            raise ConfigError(f"curriculum from_iter={self.from_iter!r}, to_iter={self.to_iter!r} are not "
-                              "allowed; allowed: integers with 0 <= from_iter <= to_iter")
+        if not (
+            isinstance(self.from_iter, int)
+            and isinstance(self.to_iter, int)
+            and 0 <= self.from_iter <= self.to_iter
+        ):
+            raise ConfigError(
+                f"curriculum from_iter={self.from_iter!r}, to_iter={self.to_iter!r} are not "
+                "allowed; allowed: integers with 0 <= from_iter <= to_iter"
+            )
 
     def __call__(self, iteration: int) -> float:
         if iteration <= self.from_iter:
@@ -74,8 +79,13 @@ class _CallableTerm(RewardTerm):
 class RewardComposer(torch.nn.Module):
     """Total reward ``[N, 1]`` and per-term values from a dict of terms and weights."""
 
-    def __init__(self, terms: Mapping[str, RewardTerm | Callable], weights: Mapping[str, float],
-                 combine: str = "sum", curriculum: Mapping[str, WeightRamp] | None = None) -> None:
+    def __init__(
+        self,
+        terms: Mapping[str, RewardTerm | Callable],
+        weights: Mapping[str, float],
+        combine: str = "sum",
+        curriculum: Mapping[str, WeightRamp] | None = None,
+    ) -> None:
         super().__init__()
         if combine not in COMBINES:
             raise ConfigError(f"reward.combine={combine!r} is not allowed; allowed: {', '.join(COMBINES)}")
@@ -89,9 +99,9 @@ class RewardComposer(torch.nn.Module):
         if unknown:
             raise ConfigError(f"reward.curriculum keys {unknown} are not terms; terms: {', '.join(terms)}")
         self.combine = combine
-        self.terms = torch.nn.ModuleDict({
-            k: t if isinstance(t, torch.nn.Module) else _CallableTerm(t) for k, t in terms.items()
-        })
+        self.terms = torch.nn.ModuleDict(
+            {k: t if isinstance(t, torch.nn.Module) else _CallableTerm(t) for k, t in terms.items()}
+        )
         self.base_weights = {k: float(w) for k, w in weights.items()}
         self.curriculum = curriculum
         self.iteration = 0
@@ -123,8 +133,9 @@ class RewardComposer(torch.nn.Module):
             ramp = dict(ramp)
             for field in ramp:
                 if field not in RAMP_KEYS:
-                    raise ConfigError(f"reward.curriculum.{key}: unknown option '{field}'; "
-                                      f"allowed: {', '.join(RAMP_KEYS)}")
+                    raise ConfigError(
+                        f"reward.curriculum.{key}: unknown option '{field}'; allowed: {', '.join(RAMP_KEYS)}"
+                    )
             if key not in weights:
                 raise ConfigError(f"reward.curriculum.{key} is not a term; terms: {', '.join(weights)}")
             ramp.setdefault("end", weights[key])
@@ -138,8 +149,10 @@ class RewardComposer(torch.nn.Module):
     def set_iteration(self, iteration: int) -> None:
         """Apply the weight curriculum for PPO iteration ``iteration``."""
         self.iteration = int(iteration)
-        self.weights = {k: (self.curriculum[k](self.iteration) if k in self.curriculum else w)
-                        for k, w in self.base_weights.items()}
+        self.weights = {
+            k: (self.curriculum[k](self.iteration) if k in self.curriculum else w)
+            for k, w in self.base_weights.items()
+        }
 
     @property
     def in_keys(self) -> list[tuple[str, str]]:

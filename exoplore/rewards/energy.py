@@ -25,14 +25,22 @@ CURVES = ("linear", "piecewise")
 class EnergyReward(RewardTerm):
     in_keys = (keys.MEE_RATE,)
 
-    def __init__(self, k_energy: float = 0.2, curve: str = "piecewise", energy_break: float = 4.0,
-                 k_energy_high: float = 0.05, floor: float | None = 0.0) -> None:
+    def __init__(
+        self,
+        k_energy: float = 0.2,
+        curve: str = "piecewise",
+        energy_break: float = 4.0,
+        k_energy_high: float = 0.05,
+        floor: float | None = 0.0,
+    ) -> None:
         super().__init__()
         if curve not in CURVES:
             raise ConfigError(f"reward.energy.curve={curve!r} is not allowed; allowed: {', '.join(CURVES)}")
         if k_energy < 0 or k_energy_high < 0:
-            raise ConfigError(f"reward.energy slopes k_energy={k_energy!r}, k_energy_high={k_energy_high!r} "
-                              "are not allowed; allowed: >= 0")
+            raise ConfigError(
+                f"reward.energy slopes k_energy={k_energy!r}, k_energy_high={k_energy_high!r} "
+                "are not allowed; allowed: >= 0"
+            )
         self.k_energy, self.curve = float(k_energy), curve
         self.energy_break, self.k_energy_high = float(energy_break), float(k_energy_high)
         self.floor = None if floor is None else float(floor)

@@ -42,13 +42,20 @@ class StepReward(RewardTerm):
 
     in_keys = (keys.STEP_ERROR, keys.TARGET_STRIDE, keys.CONTACT_MISMATCH)
 
-    def __init__(self, k_step: float = 2.5, margin_frac: float = 0.15, miss_floor: float = 3.0,
-                 lateral_tol_frac: float = 0.01, mismatch_factor: float = 0.75) -> None:
+    def __init__(
+        self,
+        k_step: float = 2.5,
+        margin_frac: float = 0.15,
+        miss_floor: float = 3.0,
+        lateral_tol_frac: float = 0.01,
+        mismatch_factor: float = 0.75,
+    ) -> None:
         super().__init__()
         check_positive("reward.step", k_step=k_step)
         if not 0.0 <= mismatch_factor <= 1.0:
-            raise ConfigError(f"reward.step.mismatch_factor={mismatch_factor!r} is not allowed; "
-                              "allowed: [0, 1]")
+            raise ConfigError(
+                f"reward.step.mismatch_factor={mismatch_factor!r} is not allowed; allowed: [0, 1]"
+            )
         self.k_step, self.margin_frac, self.miss_floor = float(k_step), float(margin_frac), float(miss_floor)
         self.lateral_tol_frac, self.mismatch_factor = float(lateral_tol_frac), float(mismatch_factor)
 
@@ -103,17 +110,26 @@ class HeadReward(RewardTerm):
 
     in_keys = (keys.HEAD_ANGLE, keys.HEAD_REL_ACC, keys.HEAD_ANG_ACC, keys.CYCLE_COMPLETE)
 
-    def __init__(self, k_head: float = 4.0, lambda_rot: float = 0.018, lambda_lin: float = 0.0105,
-                 lambda_ang: float = 0.045, k_alive: float = 0.1,
-                 lin_weights: tuple[float, float, float] = (2.0, 0.5, 0.5), lin_scale: float = 30.0,
-                 ang_scale: float = 500.0) -> None:
+    def __init__(
+        self,
+        k_head: float = 4.0,
+        lambda_rot: float = 0.018,
+        lambda_lin: float = 0.0105,
+        lambda_ang: float = 0.045,
+        k_alive: float = 0.1,
+        lin_weights: tuple[float, float, float] = (2.0, 0.5, 0.5),
+        lin_scale: float = 30.0,
+        ang_scale: float = 500.0,
+    ) -> None:
         super().__init__()
         check_positive("reward.head", k_head=k_head, lin_scale=lin_scale, ang_scale=ang_scale)
         if not 0.0 <= k_alive <= 1.0:
             raise ConfigError(f"reward.head.k_alive={k_alive!r} is not allowed; allowed: [0, 1]")
         if len(lin_weights) != 3:
-            raise ConfigError(f"reward.head.lin_weights={list(lin_weights)} is not allowed; "
-                              "allowed: 3 weights (lateral, vertical, forward)")
+            raise ConfigError(
+                f"reward.head.lin_weights={list(lin_weights)} is not allowed; "
+                "allowed: 3 weights (lateral, vertical, forward)"
+            )
         self.k_head, self.k_alive = float(k_head), float(k_alive)
         self.thresholds = (float(lambda_rot), float(lambda_lin), float(lambda_ang))
         self.register_buffer("lin_weights", torch.tensor([float(w) for w in lin_weights]), persistent=False)
@@ -139,8 +155,13 @@ class SwayReward(RewardTerm):
 
     in_keys = (keys.BODY_ANGLE, keys.BODY_ANGLE_REF, keys.CYCLE_COMPLETE)
 
-    def __init__(self, k_sway: float = 1.5, delta_pelvis: float = 10.0, delta_spine: float = 3.0,
-                 delta_foot: float = 12.0) -> None:
+    def __init__(
+        self,
+        k_sway: float = 1.5,
+        delta_pelvis: float = 10.0,
+        delta_spine: float = 3.0,
+        delta_foot: float = 12.0,
+    ) -> None:
         super().__init__()
         check_positive("reward.sway", k_sway=k_sway)
         deltas_deg = (delta_pelvis, delta_spine, delta_foot)
@@ -168,8 +189,10 @@ class GaitReward(RewardTerm):
     def __init__(self, parts: list[str] | tuple[str, ...] = PARTS, **constants: float) -> None:
         super().__init__()
         if not parts or "gait" in parts:
-            raise ConfigError(f"reward.gait.parts={list(parts)} is not allowed; allowed: a non-empty list "
-                              "of other registered terms")
+            raise ConfigError(
+                f"reward.gait.parts={list(parts)} is not allowed; allowed: a non-empty list "
+                "of other registered terms"
+            )
         classes = {}
         for part in parts:
             try:
@@ -179,12 +202,16 @@ class GaitReward(RewardTerm):
         allowed = {name for cls in classes.values() for name in _params(cls)}
         for key in constants:
             if key not in allowed:
-                raise ConfigError(f"reward.gait: unknown option '{key}' for gait(parts={list(parts)}); "
-                                  f"allowed: parts, {', '.join(sorted(allowed))}")
-        self.parts = torch.nn.ModuleDict({
-            part: cls(**{k: v for k, v in constants.items() if k in _params(cls)})
-            for part, cls in classes.items()
-        })
+                raise ConfigError(
+                    f"reward.gait: unknown option '{key}' for gait(parts={list(parts)}); "
+                    f"allowed: parts, {', '.join(sorted(allowed))}"
+                )
+        self.parts = torch.nn.ModuleDict(
+            {
+                part: cls(**{k: v for k, v in constants.items() if k in _params(cls)})
+                for part, cls in classes.items()
+            }
+        )
         self.in_keys = tuple(k for term in self.parts.values() for k in term.in_keys)
 
     def forward_with_parts(self, td: TensorDictBase) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:

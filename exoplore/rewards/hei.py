@@ -27,8 +27,13 @@ class _ExoPowerTerm(RewardTerm):
     where = "reward.exo_power_term"
     FORMS: tuple[str, ...] = ()
 
-    def __init__(self, form: str | None = None, z_scale: float = 5.0,
-                 gain_scale_nm: float = IMPL_GAIN_SCALE_NM, gain_eps_nm: float = 1e-6) -> None:
+    def __init__(
+        self,
+        form: str | None = None,
+        z_scale: float = 5.0,
+        gain_scale_nm: float = IMPL_GAIN_SCALE_NM,
+        gain_eps_nm: float = 1e-6,
+    ) -> None:
         super().__init__()
         form = self.FORMS[0] if form is None else form
         if form not in self.FORMS:

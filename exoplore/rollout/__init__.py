@@ -23,8 +23,22 @@ from exoplore.rollout.trajectory import (
 from exoplore.sim.heel_strikes import HeelStrikeDetector, detect_heel_strikes
 
 __all__ = [
-    "GRF_AXES", "SIDES", "CycleOptions", "CycleProfiles", "GaitMeasures", "HeelStrikeDetector",
-    "Segmentation", "Trajectory", "TrajectoryFormatError", "cycle_profiles", "detect_heel_strikes",
-    "gait_measures", "load_trajectory", "measure_columns", "resample_cycles", "save_trajectory",
-    "segment_cycles", "summarize",
+    "GRF_AXES",
+    "SIDES",
+    "CycleOptions",
+    "CycleProfiles",
+    "GaitMeasures",
+    "HeelStrikeDetector",
+    "Segmentation",
+    "Trajectory",
+    "TrajectoryFormatError",
+    "cycle_profiles",
+    "detect_heel_strikes",
+    "gait_measures",
+    "load_trajectory",
+    "measure_columns",
+    "resample_cycles",
+    "save_trajectory",
+    "segment_cycles",
+    "summarize",
 ]

@@ -98,13 +98,20 @@ def segment_cycles(traj: Trajectory, options: CycleOptions = CycleOptions()) -> 
     if options.drop_last_cycle and len(cycles):
         cycles = cycles[:-1]
     cycles = cycles[t[cycles[:, 0]] >= t[0] + options.skip_time]
-    window = cycles[options.skip_cycles:options.skip_cycles + options.n_cycles]
+    window = cycles[options.skip_cycles : options.skip_cycles + options.n_cycles]
     keep = np.ones(len(window), dtype=bool)
     if options.max_duration_dev is not None and len(window):
         dur = t[window[:, 1]] - t[window[:, 0]]
         keep = np.abs(dur - dur.mean()) <= options.max_duration_dev * dur.mean()
-    return Segmentation(heel_strikes=hs, cycles=window[keep], window=window, irregular=window[~keep],
-                        n_complete=n_complete, fell=traj.fell, fall_time=fall_time)
+    return Segmentation(
+        heel_strikes=hs,
+        cycles=window[keep],
+        window=window,
+        irregular=window[~keep],
+        n_complete=n_complete,
+        fell=traj.fell,
+        fall_time=fall_time,
+    )
 
 
 @dataclass
@@ -146,8 +153,9 @@ def _integral(traj_time: np.ndarray, rate: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((1,) + rate.shape[1:]), np.cumsum(inc, axis=0)], axis=0)
 
 
-def gait_measures(traj: Trajectory, options: CycleOptions = CycleOptions(),
-                  segmentation: Segmentation | None = None) -> GaitMeasures:
+def gait_measures(
+    traj: Trajectory, options: CycleOptions = CycleOptions(), segmentation: Segmentation | None = None
+) -> GaitMeasures:
     """CoT, speed, step length, cadence, CoT variability and exo interaction of one rollout."""
     seg = segmentation if segmentation is not None else segment_cycles(traj, options)
     t, c = traj.time, seg.cycles
@@ -167,7 +175,7 @@ def gait_measures(traj: Trajectory, options: CycleOptions = CycleOptions(),
         return float((integral[i1] - integral[i0]).sum(axis=0).mean() / total_d)
 
     if traj.exo_moment is not None and n:
-        rms = float(np.sqrt(exo_mean(traj.exo_moment ** 2)))
+        rms = float(np.sqrt(exo_mean(traj.exo_moment**2)))
     else:
         rms = nan
     if traj.exo_power is not None and n:
@@ -188,7 +196,8 @@ def gait_measures(traj: Trajectory, options: CycleOptions = CycleOptions(),
     cycle_cot = np.where(distances > 0, energies / np.where(distances > 0, distances, 1.0), np.nan)
     cot = total_e / total_x if ok_x else nan
     return GaitMeasures(
-        cot=float(cot), cot_per_kg=float(cot / traj.body_mass) if ok_x else nan,
+        cot=float(cot),
+        cot_per_kg=float(cot / traj.body_mass) if ok_x else nan,
         speed=float(total_x / total_d) if n else nan,
         step_length=float(total_x / (2 * n)) if n else nan,
         stride_length=float(total_x / n) if n else nan,
@@ -197,9 +206,16 @@ def gait_measures(traj: Trajectory, options: CycleOptions = CycleOptions(),
         cycle_duration=float(total_d / n) if n else nan,
         cot_cv=float(np.std(cycle_cot, ddof=1) / np.mean(cycle_cot)) if n >= 2 else nan,
         metabolic_power=float(total_e / total_d) if n else nan,
-        rms_moment=rms, mean_assist_power=assist, mean_resist_power=resist,
-        n_cycles=n, n_irregular=len(seg.irregular), fell=traj.fell, fall_time=seg.fall_time,
-        valid=status == "ok", status=status, cycle_cot=cycle_cot,
+        rms_moment=rms,
+        mean_assist_power=assist,
+        mean_resist_power=resist,
+        n_cycles=n,
+        n_irregular=len(seg.irregular),
+        fell=traj.fell,
+        fall_time=seg.fall_time,
+        valid=status == "ok",
+        status=status,
+        cycle_cot=cycle_cot,
     )
 
 
@@ -253,16 +269,22 @@ class CycleProfiles:
         if "activations" in self.curves:
             out.update({n: self.curves["activations"][..., k] for k, n in enumerate(self.muscle_names)})
         if "grf" in self.curves:
-            out.update({f"grf_{a}_{s}": self.curves["grf"][..., i, k]
-                        for i, a in enumerate(GRF_AXES) for k, s in enumerate(SIDES)})
+            out.update(
+                {
+                    f"grf_{a}_{s}": self.curves["grf"][..., i, k]
+                    for i, a in enumerate(GRF_AXES)
+                    for k, s in enumerate(SIDES)
+                }
+            )
         for name in ("exo_moment", "exo_power"):
             if name in self.curves:
                 out.update({f"{name}_{s}": self.curves[name][..., k] for k, s in enumerate(SIDES)})
         return out
 
 
-def cycle_profiles(traj: Trajectory, options: CycleOptions = CycleOptions(),
-                   segmentation: Segmentation | None = None) -> CycleProfiles:
+def cycle_profiles(
+    traj: Trajectory, options: CycleOptions = CycleOptions(), segmentation: Segmentation | None = None
+) -> CycleProfiles:
     """Resample every recorded channel of the kept cycles on ``options.n_points`` phase points."""
     seg = segmentation if segmentation is not None else segment_cycles(traj, options)
     curves: dict[str, np.ndarray] = {}
@@ -272,13 +294,19 @@ def cycle_profiles(traj: Trajectory, options: CycleOptions = CycleOptions(),
             if name == "grf":
                 x = x / (traj.body_mass * GRAVITY)  # body weights
             curves[name] = resample_cycles(traj.time, x, seg.cycles, options.n_points)
-    return CycleProfiles(phase=np.linspace(0.0, 100.0, options.n_points), curves=curves,
-                         joint_names=list(traj.joint_names), muscle_names=list(traj.muscle_names))
+    return CycleProfiles(
+        phase=np.linspace(0.0, 100.0, options.n_points),
+        curves=curves,
+        joint_names=list(traj.joint_names),
+        muscle_names=list(traj.muscle_names),
+    )
 
 
 def measure_columns(measures: list[GaitMeasures], valid_only: bool = True) -> dict[str, np.ndarray]:
     """Column arrays (speed, cot_per_kg, step_length, ...) of many samples, for tables and figures."""
     rows = [m.as_row() for m in measures if m.valid or not valid_only]
     keys = list(GaitMeasures.__dataclass_fields__)[:-1]
-    return {k: np.array([r[k] for r in rows], dtype=object if k in ("status", "fall_time") else None)
-            for k in keys}
+    return {
+        k: np.array([r[k] for r in rows], dtype=object if k in ("status", "fall_time") else None)
+        for k in keys
+    }

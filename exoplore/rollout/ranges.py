@@ -76,8 +76,11 @@ def _severity(cfg: DictConfig) -> tuple[tuple[float, float], tuple[float, float]
     node = OmegaConf.select(cfg, "pathology", default=None)
     spec = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else (node or "healthy")
     setup = make_pathology(spec)
-    return ((setup.sampler.low, setup.sampler.high), tuple(map(float, setup.preset.severity_range)),
-            setup.preset.name)
+    return (
+        (setup.sampler.low, setup.sampler.high),
+        tuple(map(float, setup.preset.severity_range)),
+        setup.preset.name,
+    )
 
 
 def training_ranges(cfg: DictConfig) -> dict[str, Range]:
@@ -89,7 +92,8 @@ def training_ranges(cfg: DictConfig) -> dict[str, Range]:
     return {
         "stride": Range(*_pair(cfg, "env.stride_ratio", env.stride_ratio), "its env.stride_ratio"),
         "cadence": Range(*_pair(cfg, "env.cadence_ratio", env.cadence_ratio), "its env.cadence_ratio"),
-        "kappa": Range(*gain, "its exo.gain_nm", UNITS["kappa"]) if enabled
+        "kappa": Range(*gain, "its exo.gain_nm", UNITS["kappa"])
+        if enabled
         else Range(0.0, 0.0, "it was trained with exo.enabled=false", UNITS["kappa"]),
         "delay": Range(*_pair(cfg, "exo.delay_s", exo.delay_s), "its exo.delay_s", UNITS["delay"]),
         "severity": Range(*sampled, f"its pathology.severity ({name})"),
@@ -103,7 +107,8 @@ def limits(sim: DictConfig) -> dict[str, Range]:
     return {
         "stride": Range(*STRIDE_LIMIT, "the stride ratio limit"),
         "cadence": Range(*CADENCE_LIMIT, "the cadence ratio limit"),
-        "kappa": Range(*GAIN_LIMIT, "the exo gain limit", UNITS["kappa"]) if enabled
+        "kappa": Range(*GAIN_LIMIT, "the exo gain limit", UNITS["kappa"])
+        if enabled
         else Range(0.0, 0.0, "the simulation has no exo (exo.enabled=false)", UNITS["kappa"]),
         "delay": Range(*DELAY_LIMIT, "the exo delay limit", UNITS["delay"]),
         "severity": Range(*preset, f"the range of the '{name}' pathology preset"),
@@ -114,8 +119,9 @@ def generator_ranges(generator: Any, sim: DictConfig) -> tuple[dict[str, Range],
     """(training ranges, limits) for rolling ``generator`` out in the simulation ``sim``."""
     stored = stored_config(generator)
     if stored is None:
-        log.warning("the generator stores no training config: its inputs are checked against this app's "
-                    "groups")
+        log.warning(
+            "the generator stores no training config: its inputs are checked against this app's groups"
+        )
     return training_ranges(stored if stored is not None else sim), limits(sim)
 
 
@@ -128,8 +134,12 @@ def _shown(value: Any) -> Any:
     return [float(v) for v in value] if isinstance(value, (list, tuple)) else float(value)
 
 
-def check_inputs(inputs: Iterable[tuple[str, str, Any]], trained: Mapping[str, Range],
-                 hard: Mapping[str, Range], allow: bool) -> list[str]:
+def check_inputs(
+    inputs: Iterable[tuple[str, str, Any]],
+    trained: Mapping[str, Range],
+    hard: Mapping[str, Range],
+    allow: bool,
+) -> list[str]:
     """Check ``(input, key, value)`` triples (value: a number or a [low, high] pair; None/NaN = not
     given); returns the warnings of allowed extrapolation, raises :class:`ConfigError` otherwise."""
     warnings = []
@@ -137,8 +147,9 @@ def check_inputs(inputs: Iterable[tuple[str, str, Any]], trained: Mapping[str, R
         numbers = _numbers(value)
         limit, seen = hard[name], trained[name]
         if not all(limit.contains(v) for v in numbers):
-            raise ConfigError(f"{key}={_shown(value)!r} is not allowed; allowed: values in {limit} "
-                              f"({limit.source})")
+            raise ConfigError(
+                f"{key}={_shown(value)!r} is not allowed; allowed: values in {limit} ({limit.source})"
+            )
         if all(seen.contains(v) for v in numbers):
             continue
         text = f"{key}={_shown(value)!r} is outside the generator's training range {seen} ({seen.source})"

@@ -43,8 +43,13 @@ log = logging.getLogger(__name__)
 
 SAMPLE_KEYS = ("stride", "cadence", "kappa", "delay", "severity")
 # sample key -> the env's info key reporting the value in force
-INFO_PARAM_KEYS = {"stride": "stride_ratio", "cadence": "cadence_ratio", "kappa": "exo_gain",
-                   "delay": "exo_delay", "severity": "severity"}
+INFO_PARAM_KEYS = {
+    "stride": "stride_ratio",
+    "cadence": "cadence_ratio",
+    "kappa": "exo_gain",
+    "delay": "exo_delay",
+    "severity": "severity",
+}
 
 
 @dataclass(frozen=True)
@@ -74,9 +79,14 @@ class RolloutOptions:
         return cls(**items)
 
     def cycle_options(self) -> CycleOptions:
-        return CycleOptions(skip_time=self.skip_time, skip_cycles=self.skip_cycles, n_cycles=self.n_cycles,
-                            max_duration_dev=self.max_duration_dev, drop_last_cycle=self.drop_last_cycle,
-                            min_cycles=self.min_cycles)
+        return CycleOptions(
+            skip_time=self.skip_time,
+            skip_cycles=self.skip_cycles,
+            n_cycles=self.n_cycles,
+            max_duration_dev=self.max_duration_dev,
+            drop_last_cycle=self.drop_last_cycle,
+            min_cycles=self.min_cycles,
+        )
 
     def durations(self, cadence: np.ndarray) -> np.ndarray:
         """Seconds to simulate per sample (cadence ratios [S])."""
@@ -108,12 +118,15 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
     if isinstance(samples, Mapping):
         n = len(np.atleast_1d(samples.get("stride", [])))
         rows = [{k: np.atleast_1d(v)[i] for k, v in samples.items()} for i in range(n)]
-    elif isinstance(samples, np.ndarray) or (isinstance(samples, Sequence) and samples
-                                             and not isinstance(samples[0], Mapping)):
+    elif isinstance(samples, np.ndarray) or (
+        isinstance(samples, Sequence) and samples and not isinstance(samples[0], Mapping)
+    ):
         arr = np.atleast_2d(np.asarray(samples, dtype=float))
         if not 2 <= arr.shape[1] <= len(SAMPLE_KEYS):
-            raise ValueError(f"sample array has shape {arr.shape}; expected [S, 2..5] with columns "
-                             f"{', '.join(SAMPLE_KEYS)}")
+            raise ValueError(
+                f"sample array has shape {arr.shape}; expected [S, 2..5] with columns "
+                f"{', '.join(SAMPLE_KEYS)}"
+            )
         rows = [dict(zip(SAMPLE_KEYS, r, strict=False)) for r in arr]
     else:
         rows = [dict(r) for r in (samples or [])]
@@ -130,9 +143,12 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
         for key in SAMPLE_KEYS:
             value = row.get(key)
             out[key][i] = (0.0 if key in ("kappa", "delay") else np.nan) if value is None else float(value)
-    for key, ok, allowed in (("stride", out["stride"] > 0, "ratios > 0"), ("cadence", out["cadence"] > 0,
-                             "ratios > 0"), ("kappa", out["kappa"] >= 0, ">= 0 N m"),
-                             ("delay", out["delay"] >= 0, ">= 0 s")):
+    for key, ok, allowed in (
+        ("stride", out["stride"] > 0, "ratios > 0"),
+        ("cadence", out["cadence"] > 0, "ratios > 0"),
+        ("kappa", out["kappa"] >= 0, ">= 0 N m"),
+        ("delay", out["delay"] >= 0, ">= 0 s"),
+    ):
         bad = ~(np.isfinite(out[key]) & ok)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -154,10 +170,15 @@ class _BatchRecorder:
     def __init__(self, n_steps: int, batch: int, n_joints: int, n_muscles: int, nq: int, qpos_ids) -> None:
         t = n_steps + 1
         self.data = {
-            "time": np.zeros((t, batch)), "pelvis_x": np.zeros((t, batch)), "mee_rate": np.zeros((t, batch)),
-            "right_contact": np.zeros((t, batch), bool), "heel_strike": np.zeros((t, batch), bool),
-            "joint_angles": np.zeros((t, batch, n_joints)), "activations": np.zeros((t, batch, n_muscles)),
-            "grf": np.zeros((t, batch, 3, 2)), "exo_moment": np.zeros((t, batch, 2)),
+            "time": np.zeros((t, batch)),
+            "pelvis_x": np.zeros((t, batch)),
+            "mee_rate": np.zeros((t, batch)),
+            "right_contact": np.zeros((t, batch), bool),
+            "heel_strike": np.zeros((t, batch), bool),
+            "joint_angles": np.zeros((t, batch, n_joints)),
+            "activations": np.zeros((t, batch, n_muscles)),
+            "grf": np.zeros((t, batch, 3, 2)),
+            "exo_moment": np.zeros((t, batch, 2)),
             "exo_power": np.zeros((t, batch, 2)),
         }
         self.qpos_ids = np.asarray(qpos_ids, dtype=np.int64)
@@ -187,16 +208,27 @@ def build_eval_env(generator, cfg, batch: int, horizon_s: float, seed: int | Non
     typed = train_config(cfg)
     # virtual root assistance is a training aid only, never in an evaluation
     episodes = dataclasses.replace(typed.env, horizon_s=float(horizon_s))
-    env = make_env(dataclasses.replace(typed, env=episodes, assist="none"), mcn=generator.mcn,
-                   num_envs=batch, seed=seed)
+    env = make_env(
+        dataclasses.replace(typed, env=episodes, assist="none"), mcn=generator.mcn, num_envs=batch, seed=seed
+    )
     assert not env.sim.assist.active, "an evaluation env must not carry a root assist"
     return env
 
 
-def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None = None,
-            duration_s: float | None = None, n_cycles: int | None = None, batch_size: int | None = None,
-            record_qpos: Sequence[int] = (), progress: bool = True, seed: int | None = None,
-            env=None) -> RolloutResult:
+def rollout(
+    generator,
+    cfg: Any,
+    samples: Any,
+    *,
+    options: RolloutOptions | None = None,
+    duration_s: float | None = None,
+    n_cycles: int | None = None,
+    batch_size: int | None = None,
+    record_qpos: Sequence[int] = (),
+    progress: bool = True,
+    seed: int | None = None,
+    env=None,
+) -> RolloutResult:
     """Roll ``generator`` (:func:`exoplore.learn.export.load_generator`) out on every sample.
 
     ``cfg``: the composed config with the training groups (env, model, exo, reward, mee,
@@ -206,8 +238,11 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
     env built for this generator (its batch size is the batch size).
     """
     opts = options or RolloutOptions()
-    overrides = {k: v for k, v in (("duration_s", duration_s), ("n_cycles", n_cycles),
-                                   ("batch_size", batch_size)) if v is not None}
+    overrides = {
+        k: v
+        for k, v in (("duration_s", duration_s), ("n_cycles", n_cycles), ("batch_size", batch_size))
+        if v is not None
+    }
     if overrides:
         opts = RolloutOptions(**{**opts.__dict__, **overrides})
     cols = normalize_samples(samples)
@@ -229,8 +264,10 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
     if env.sim.exo is None and np.any(cols["kappa"] > 0):
         raise ValueError("samples ask for kappa > 0 but the env has no exoskeleton (exo.enabled=false)")
     if generator.obs_dim != env.layout.dim:
-        raise ValueError(f"the generator expects {generator.obs_dim} observation features; this env has "
-                         f"{env.layout.dim} (was it trained with other model/exo/pathology groups?)")
+        raise ValueError(
+            f"the generator expects {generator.obs_dim} observation features; this env has "
+            f"{env.layout.dim} (was it trained with other model/exo/pathology groups?)"
+        )
     policy = generator.policy_module()
     trajectories: list[Trajectory | None] = [None] * n_samples
     qpos_out: dict[int, np.ndarray] = {}
@@ -243,8 +280,15 @@ def rollout(generator, cfg: Any, samples: Any, *, options: RolloutOptions | None
         env.close()
     copts = opts.cycle_options()
     measures = [gait_measures(t, copts) for t in trajectories]
-    return RolloutResult(samples=cols, trajectories=trajectories, measures=measures, options=opts,
-                         qpos=qpos_out, model=env.sim.model, control_hz=1.0 / env.sim.dt_control)
+    return RolloutResult(
+        samples=cols,
+        trajectories=trajectories,
+        measures=measures,
+        options=opts,
+        qpos=qpos_out,
+        model=env.sim.model,
+        control_hz=1.0 / env.sim.dt_control,
+    )
 
 
 @torch.no_grad()
@@ -258,8 +302,9 @@ def _run_batch(env, policy, cols, ids, n_steps, opts, trajectories, qpos_out, re
     env.clear_params()
     env.set_params(**params, severity=severity, phase0=opts.phase0)
     local_qpos = [i for i, s in enumerate(ids) if s in record_qpos]
-    rec = _BatchRecorder(int(n_steps.max()), k, env.sim.n_pd, len(env.sim.muscles), env.sim.model.nq,
-                         local_qpos)
+    rec = _BatchRecorder(
+        int(n_steps.max()), k, env.sim.n_pd, len(env.sim.muscles), env.sim.model.nq, local_qpos
+    )
     td = env.reset()
     info = td["info"][:k]
     rec.record(info, env.sim.backend.qpos[:k])
@@ -288,23 +333,39 @@ def _run_batch(env, policy, cols, ids, n_steps, opts, trajectories, qpos_out, re
     for j, sample in enumerate(ids):
         last = int(end_step[j]) + 1  # samples 0 .. end_step
         # interval means moved to the interval's start; the last sample repeats (never integrated)
-        rate = np.concatenate([d["mee_rate"][1:last, j], d["mee_rate"][last - 1:last, j]])
-        power = np.concatenate([d["exo_power"][1:last, j], d["exo_power"][last - 1:last, j]])
+        rate = np.concatenate([d["mee_rate"][1:last, j], d["mee_rate"][last - 1 : last, j]])
+        power = np.concatenate([d["exo_power"][1:last, j], d["exo_power"][last - 1 : last, j]])
         hs = np.flatnonzero(d["heel_strike"][:last, j])
-        meta = {"sample_index": int(sample),
-                "sample": {key: (None if np.isnan(cols[key][sample]) else float(cols[key][sample]))
-                           for key in SAMPLE_KEYS},
-                "env_params": {key: float(v[j]) for key, v in reported.items()},
-                "phase0": opts.phase0, "termination": str(why[j]),
-                "duration_s": float(n_steps[j] * env.sim.dt_control),
-                "control_hz": 1.0 / env.sim.dt_control}
+        meta = {
+            "sample_index": int(sample),
+            "sample": {
+                key: (None if np.isnan(cols[key][sample]) else float(cols[key][sample]))
+                for key in SAMPLE_KEYS
+            },
+            "env_params": {key: float(v[j]) for key, v in reported.items()},
+            "phase0": opts.phase0,
+            "termination": str(why[j]),
+            "duration_s": float(n_steps[j] * env.sim.dt_control),
+            "control_hz": 1.0 / env.sim.dt_control,
+        }
         trajectories[sample] = Trajectory(
-            time=d["time"][:last, j], pelvis_x=d["pelvis_x"][:last, j], metabolic_power=rate,
-            body_mass=float(env.sim.human.human_mass), right_contact=d["right_contact"][:last, j],
-            heel_strikes=hs, joint_angles=d["joint_angles"][:last, j], joint_names=list(env.pd_names),
-            activations=d["activations"][:last, j], muscle_names=list(_muscle_names(env)),
-            grf=d["grf"][:last, j], exo_moment=d["exo_moment"][:last, j], exo_power=power,
-            fell=bool(fell[j]), fall_time=float(d["time"][last - 1, j]) if fell[j] else None, meta=meta)
+            time=d["time"][:last, j],
+            pelvis_x=d["pelvis_x"][:last, j],
+            metabolic_power=rate,
+            body_mass=float(env.sim.human.human_mass),
+            right_contact=d["right_contact"][:last, j],
+            heel_strikes=hs,
+            joint_angles=d["joint_angles"][:last, j],
+            joint_names=list(env.pd_names),
+            activations=d["activations"][:last, j],
+            muscle_names=list(_muscle_names(env)),
+            grf=d["grf"][:last, j],
+            exo_moment=d["exo_moment"][:last, j],
+            exo_power=power,
+            fell=bool(fell[j]),
+            fall_time=float(d["time"][last - 1, j]) if fell[j] else None,
+            meta=meta,
+        )
         if j in local_qpos:
             qpos_out[int(sample)] = rec.qpos[:last, local_qpos.index(j)].copy()
     if fell.any():
@@ -324,9 +385,13 @@ def measures_rows(result: RolloutResult) -> list[dict]:
     rows = []
     for i, m in enumerate(result.measures):
         row = {key: float(result.samples[key][i]) for key in SAMPLE_KEYS}
-        row.update(commanded_step_length=float(L[i]), commanded_step_frequency=float(f[i]),
-                   commanded_speed=float(L[i] * f[i]))
+        row.update(
+            commanded_step_length=float(L[i]),
+            commanded_step_frequency=float(f[i]),
+            commanded_speed=float(L[i] * f[i]),
+        )
         row.update(m.as_row())
-        rows.append({k: (float("nan") if v is None else v) if not isinstance(v, str) else v
-                     for k, v in row.items()})
+        rows.append(
+            {k: (float("nan") if v is None else v) if not isinstance(v, str) else v for k, v in row.items()}
+        )
     return rows

@@ -56,9 +56,18 @@ VERSION = 1
 GRF_AXES = ("anterior_posterior", "medial_lateral", "vertical")  # world x, y, z (MuJoCo z-up)
 SIDES = ("right", "left")
 UNITS = {
-    "time": "s", "pelvis_x": "m", "metabolic_power": "W", "right_contact": "bool",
-    "heel_strikes": "sample index", "joint_angles": "rad", "activations": "1", "grf": "N",
-    "exo_moment": "N m", "exo_power": "W", "body_mass": "kg", "fall_time": "s",
+    "time": "s",
+    "pelvis_x": "m",
+    "metabolic_power": "W",
+    "right_contact": "bool",
+    "heel_strikes": "sample index",
+    "joint_angles": "rad",
+    "activations": "1",
+    "grf": "N",
+    "exo_moment": "N m",
+    "exo_power": "W",
+    "body_mass": "kg",
+    "fall_time": "s",
 }
 # field -> (dtype, trailing shape; None = free width checked against a names list)
 _ARRAYS: dict[str, tuple[str, tuple | None]] = {
@@ -127,23 +136,32 @@ class Trajectory:
             value = getattr(self, name)
             if value is None:
                 continue
-            _require(value.ndim >= 1 and value.shape[0] == n,
-                     f"{name} has {value.shape[0] if value.ndim else 0} samples, time has {n}")
+            _require(
+                value.ndim >= 1 and value.shape[0] == n,
+                f"{name} has {value.shape[0] if value.ndim else 0} samples, time has {n}",
+            )
             if trailing is not None:
                 want = "[" + ", ".join(["T", *map(str, trailing)]) + "]"
                 _require(value.shape[1:] == trailing, f"{name} must have shape {want}, got {value.shape}")
             if value.dtype != np.bool_:
                 _require(bool(np.all(np.isfinite(value))), f"{name} has non-finite values")
-        for arr, names, what in ((self.joint_angles, self.joint_names, "joint"),
-                                 (self.activations, self.muscle_names, "muscle")):
+        for arr, names, what in (
+            (self.joint_angles, self.joint_names, "joint"),
+            (self.activations, self.muscle_names, "muscle"),
+        ):
             if arr is not None:
                 _require(arr.ndim == 2, f"{what} array must be [T, n_{what}s], got shape {arr.shape}")
-                _require(len(names) == arr.shape[1],
-                         f"{len(names)} {what}_names for {arr.shape[1]} {what} columns")
-        _require(np.isfinite(self.body_mass) and self.body_mass > 0,
-                 f"body_mass must be > 0 kg, got {self.body_mass}")
-        _require(self.right_contact is not None or self.heel_strikes is not None,
-                 "need right_contact or heel_strikes to segment gait cycles")
+                _require(
+                    len(names) == arr.shape[1], f"{len(names)} {what}_names for {arr.shape[1]} {what} columns"
+                )
+        _require(
+            np.isfinite(self.body_mass) and self.body_mass > 0,
+            f"body_mass must be > 0 kg, got {self.body_mass}",
+        )
+        _require(
+            self.right_contact is not None or self.heel_strikes is not None,
+            "need right_contact or heel_strikes to segment gait cycles",
+        )
         if self.heel_strikes is not None:
             hs = self.heel_strikes
             _require(bool(np.all((hs >= 0) & (hs < n))), f"heel_strikes must be sample indices in [0, {n})")
@@ -180,12 +198,22 @@ def save_trajectory(traj: Trajectory, path: str | os.PathLike) -> tuple[Path, Pa
     npz_path, json_path = stem.with_suffix(".npz"), stem.with_suffix(".json")
     np.savez_compressed(npz_path, **arrays)
     header = {
-        "format": FORMAT, "version": VERSION, "npz": npz_path.name, "n_samples": traj.n_samples,
-        "body_mass": traj.body_mass, "fell": traj.fell, "fall_time": traj.fall_time,
-        "joint_names": traj.joint_names, "muscle_names": traj.muscle_names,
-        "grf_axes": list(GRF_AXES), "sides": list(SIDES), "units": UNITS,
-        "arrays": {n: {"shape": list(a.shape), "dtype": str(a.dtype), "sha256": _digest(a)}
-                   for n, a in arrays.items()},
+        "format": FORMAT,
+        "version": VERSION,
+        "npz": npz_path.name,
+        "n_samples": traj.n_samples,
+        "body_mass": traj.body_mass,
+        "fell": traj.fell,
+        "fall_time": traj.fall_time,
+        "joint_names": traj.joint_names,
+        "muscle_names": traj.muscle_names,
+        "grf_axes": list(GRF_AXES),
+        "sides": list(SIDES),
+        "units": UNITS,
+        "arrays": {
+            n: {"shape": list(a.shape), "dtype": str(a.dtype), "sha256": _digest(a)}
+            for n, a in arrays.items()
+        },
         "meta": traj.meta,
     }
     tmp = json_path.with_suffix(".json.tmp")
@@ -209,8 +237,9 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
         tag = header.get("format") if isinstance(header, dict) else None
         raise TrajectoryFormatError(f"{where}: format tag is {tag!r}, expected {FORMAT!r}")
     if header.get("version") != VERSION:
-        raise TrajectoryFormatError(f"{where}: version {header.get('version')!r} not supported "
-                                    f"(reader: {VERSION})")
+        raise TrajectoryFormatError(
+            f"{where}: version {header.get('version')!r} not supported (reader: {VERSION})"
+        )
     for key in ("npz", "n_samples", "body_mass", "fell", "arrays"):
         if key not in header:
             raise TrajectoryFormatError(f"{where}: missing key {key!r}")
@@ -223,7 +252,8 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
             stored = set(npz.files)
             if stored != set(manifest):
                 raise TrajectoryFormatError(
-                    f"{npz_path}: arrays {sorted(stored)} do not match the header's {sorted(manifest)}")
+                    f"{npz_path}: arrays {sorted(stored)} do not match the header's {sorted(manifest)}"
+                )
             arrays = {name: npz[name] for name in manifest}
     except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as err:
         if isinstance(err, TrajectoryFormatError):
@@ -232,11 +262,15 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
     for name, spec in manifest.items():
         a = arrays[name]
         if list(a.shape) != list(spec["shape"]) or str(a.dtype) != spec["dtype"]:
-            raise TrajectoryFormatError(f"{npz_path}: array {name!r} is {a.dtype}{list(a.shape)}, "
-                                        f"header says {spec['dtype']}{spec['shape']}")
+            raise TrajectoryFormatError(
+                f"{npz_path}: array {name!r} is {a.dtype}{list(a.shape)}, "
+                f"header says {spec['dtype']}{spec['shape']}"
+            )
         if _digest(a) != spec["sha256"]:
-            raise TrajectoryFormatError(f"{npz_path}: array {name!r} does not match its SHA-256 in {where} "
-                                        "(corrupted or from another run)")
+            raise TrajectoryFormatError(
+                f"{npz_path}: array {name!r} does not match its SHA-256 in {where} "
+                "(corrupted or from another run)"
+            )
     if arrays.get("time") is None or arrays["time"].shape[0] != header["n_samples"]:
         raise TrajectoryFormatError(f"{where}: n_samples={header['n_samples']} does not match the time array")
     known = set(_ARRAYS) | {"heel_strikes"}
@@ -244,9 +278,15 @@ def load_trajectory(path: str | os.PathLike) -> Trajectory:
     if unknown:
         raise TrajectoryFormatError(f"{npz_path}: unknown arrays {sorted(unknown)}; known: {sorted(known)}")
     try:
-        return Trajectory(body_mass=header["body_mass"], fell=header["fell"],
-                          fall_time=header.get("fall_time"), joint_names=header.get("joint_names", []),
-                          muscle_names=header.get("muscle_names", []), meta=header.get("meta", {}), **arrays)
+        return Trajectory(
+            body_mass=header["body_mass"],
+            fell=header["fell"],
+            fall_time=header.get("fall_time"),
+            joint_names=header.get("joint_names", []),
+            muscle_names=header.get("muscle_names", []),
+            meta=header.get("meta", {}),
+            **arrays,
+        )
     except TrajectoryFormatError as err:
         raise TrajectoryFormatError(f"{where}: {err}") from None
     except TypeError as err:

@@ -8,5 +8,13 @@ from exoplore.sim.model import HumanModel, build_model
 from exoplore.sim.muscles import MuscleAffineMap, MuscleForces, MuscleTable, muscle_table
 from exoplore.sim.physics import BatchBackend, PhysicsBackend
 
-__all__ = ["BatchBackend", "HumanModel", "MuscleAffineMap", "MuscleForces", "MuscleTable", "PhysicsBackend",
-           "build_model", "muscle_table"]
+__all__ = [
+    "BatchBackend",
+    "HumanModel",
+    "MuscleAffineMap",
+    "MuscleForces",
+    "MuscleTable",
+    "PhysicsBackend",
+    "build_model",
+    "muscle_table",
+]

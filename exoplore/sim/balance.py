@@ -38,14 +38,14 @@ SWING_START = 0.6
 
 @dataclass
 class BalanceGains:
-    c_v: float = 0.3        # rad per m/s of forward speed error (swing hip flexion)
-    c_d: float = 0.0        # rad per m of forward COM offset from the stance heel beyond d0_fwd
-    d0_fwd: float = 0.0     # m
-    c_v_lat: float = 0.3    # rad per m/s of lateral COM speed (swing hip adduction)
-    c_d_lat: float = 0.5    # rad per m of lateral COM offset from its nominal place
-    c_ankle: float = 0.1    # rad per m/s of forward speed error (both ankles)
+    c_v: float = 0.3  # rad per m/s of forward speed error (swing hip flexion)
+    c_d: float = 0.0  # rad per m of forward COM offset from the stance heel beyond d0_fwd
+    d0_fwd: float = 0.0  # m
+    c_v_lat: float = 0.3  # rad per m/s of lateral COM speed (swing hip adduction)
+    c_d_lat: float = 0.5  # rad per m of lateral COM offset from its nominal place
+    c_ankle: float = 0.1  # rad per m/s of forward speed error (both ankles)
     world_thigh: bool = True  # add pelvis pitch/roll to the swing hip (thigh held in the world)
-    max_offset: float = 0.5   # rad, clip of each added offset
+    max_offset: float = 0.5  # rad, clip of each added offset
 
     def __post_init__(self) -> None:
         if not self.max_offset > 0:
@@ -63,12 +63,20 @@ class BalanceFeedback:
             self.add = np.array([col["hip_adduction_r"], col["hip_adduction_l"]])
             self.ankle = np.array([col["ankle_angle_r"], col["ankle_angle_l"]])
         except KeyError as err:
-            raise ConfigError(f"balance feedback needs the DoF {err.args[0]!r}, "
-                              "which the model lacks") from None
+            raise ConfigError(
+                f"balance feedback needs the DoF {err.args[0]!r}, which the model lacks"
+            ) from None
         self.n_pd = len(pd_names)
 
-    def offsets(self, phase: np.ndarray, com: np.ndarray, com_vel: np.ndarray, heels: np.ndarray,
-                pelvis_rot: np.ndarray, target_speed: np.ndarray) -> np.ndarray:
+    def offsets(
+        self,
+        phase: np.ndarray,
+        com: np.ndarray,
+        com_vel: np.ndarray,
+        heels: np.ndarray,
+        pelvis_rot: np.ndarray,
+        target_speed: np.ndarray,
+    ) -> np.ndarray:
         """``com``/``com_vel`` (N, 3), ``heels`` (N, 2, 3) (R, L), ``pelvis_rot`` (N, 3, 3) rotation
         from the standing orientation; world x forward, y left (the episode's heading)."""
         g, n = self.g, len(phase)

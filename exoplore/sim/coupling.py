@@ -27,8 +27,11 @@ class KneeCoupling:
     """
 
     def __init__(self, model: mujoco.MjModel, indep_dofs: np.ndarray | None = None) -> None:
-        eqs = [e for e in range(model.neq)
-               if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and model.eq_obj2id[e] >= 0]
+        eqs = [
+            e
+            for e in range(model.neq)
+            if model.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and model.eq_obj2id[e] >= 0
+        ]
         if not eqs:
             raise ValueError("model has no joint-to-joint equality couplings")
         j_dep = model.eq_obj1id[eqs]

@@ -33,16 +33,31 @@ def add_exo(spec: mujoco.MjSpec, cfg: ExoConfig) -> None:
     belt = spec.body("pelvis").add_body(name="exo_pelvis", pos=list(_PELVIS_POS))
     belt.mass, belt.explicitinertial = m, True
     belt.inertia = [m / 12 * (dy**2 + dz**2), m / 12 * (dx**2 + dz**2), m / 12 * (dx**2 + dy**2)]
-    belt.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, 0.04, 0.15], contype=0, conaffinity=0,
-                  group=1, mass=0.0, rgba=[0.2, 0.3, 0.8, 1.0])
+    belt.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.05, 0.04, 0.15],
+        contype=0,
+        conaffinity=0,
+        group=1,
+        mass=0.0,
+        rgba=[0.2, 0.3, 0.8, 1.0],
+    )
     for side, s in (("r", 1.0), ("l", -1.0)):
         mt = cfg.thigh_mass
         cuff = spec.body(f"femur_{side}").add_body(name=f"exo_thigh_{side}", pos=list(_THIGH_POS))
         cuff.mass, cuff.explicitinertial = mt, True
         transverse = mt * (_THIGH_RADIUS**2 / 2 + _THIGH_HEIGHT**2 / 12)
         cuff.inertia = [transverse, mt * _THIGH_RADIUS**2, transverse]
-        cuff.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.01, 0.05, 0.04], pos=[0.04, 0, 0.02 * s],
-                      contype=0, conaffinity=0, group=1, mass=0.0, rgba=[0.2, 0.3, 0.8, 1.0])
+        cuff.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.01, 0.05, 0.04],
+            pos=[0.04, 0, 0.02 * s],
+            contype=0,
+            conaffinity=0,
+            group=1,
+            mass=0.0,
+            rgba=[0.2, 0.3, 0.8, 1.0],
+        )
     for name, joint in zip(EXO_ACTUATORS, EXO_JOINTS, strict=True):
         act = spec.add_actuator(name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_motor()

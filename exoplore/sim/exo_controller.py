@@ -81,8 +81,9 @@ class DelayedOutputFeedback:
         if num_sims < 1:
             raise ValueError(f"num_sims={num_sims!r} is not allowed; allowed: an integer >= 1")
         if exo_hz <= 0 or sim_hz % exo_hz != 0:
-            raise ValueError(f"exo_hz={exo_hz!r} is not allowed; allowed: a positive divisor of "
-                             f"sim_hz={sim_hz}")
+            raise ValueError(
+                f"exo_hz={exo_hz!r} is not allowed; allowed: a positive divisor of sim_hz={sim_hz}"
+            )
         if not 0.0 < alpha <= 1.0:
             raise ValueError(f"alpha={alpha!r} is not allowed; allowed: (0, 1]")
         if signal not in SIGNALS:
@@ -90,8 +91,10 @@ class DelayedOutputFeedback:
         if not max_delay_s >= 0.0:
             raise ValueError(f"max_delay_s={max_delay_s!r} is not allowed; allowed: >= 0 s")
         if n_short < 1 or n_long < 0 or long_stride < 1:
-            raise ValueError(f"history sizes n_short={n_short}, n_long={n_long}, long_stride={long_stride}; "
-                             "allowed: n_short >= 1, n_long >= 0, long_stride >= 1")
+            raise ValueError(
+                f"history sizes n_short={n_short}, n_long={n_long}, long_stride={long_stride}; "
+                "allowed: n_short >= 1, n_long >= 0, long_stride >= 1"
+            )
         self.num_sims = int(num_sims)
         self.exo_hz = int(exo_hz)
         self.decimation = sim_hz // exo_hz
@@ -147,8 +150,11 @@ class DelayedOutputFeedback:
         ids = self._ids(ids)
         hip_angle = np.asarray(hip_angle, dtype=float).reshape(ids.size, 2)
         if kappa is not None or delay_s is not None:
-            self.set_params(ids, self.kappa[ids] if kappa is None else kappa,
-                            self.delay_s[ids] if delay_s is None else delay_s)
+            self.set_params(
+                ids,
+                self.kappa[ids] if kappa is None else kappa,
+                self.delay_s[ids] if delay_s is None else delay_s,
+            )
         self.theta[ids] = hip_angle
         self._u[ids] = self._signal(hip_angle[:, 0], hip_angle[:, 1])[:, None]
         self._count[ids] = 0

@@ -54,8 +54,7 @@ def foot_boxes(model: mujoco.MjModel) -> dict[str, Box]:
     return boxes
 
 
-def flatten_soles(model: mujoco.MjModel, qpos: np.ndarray,
-                  boxes: dict[str, Box]) -> dict[str, Box]:
+def flatten_soles(model: mujoco.MjModel, qpos: np.ndarray, boxes: dict[str, Box]) -> dict[str, Box]:
     """Extend each box downwards to the lowest box bottom of its foot at pose ``qpos`` (the
     myolegs toes sit ~2 mm below the heel), so a foot stands flat on both of its boxes."""
     data = mujoco.MjData(model)
@@ -92,6 +91,16 @@ def use_box_feet(spec: mujoco.MjSpec, compiled: mujoco.MjModel, standing_qpos: n
             spec.delete(pair)
     for body, (centre, half) in boxes.items():
         spec.body(body).add_geom(
-            name=f"{body}_box", type=mujoco.mjtGeom.mjGEOM_BOX, pos=centre.tolist(), size=half.tolist(),
-            contype=1, conaffinity=0, condim=3, friction=list(FOOT_FRICTION), margin=0.001, mass=0.0,
-            group=4, rgba=[0.8, 0.7, 0.5, 0.4])
+            name=f"{body}_box",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            pos=centre.tolist(),
+            size=half.tolist(),
+            contype=1,
+            conaffinity=0,
+            condim=3,
+            friction=list(FOOT_FRICTION),
+            margin=0.001,
+            mass=0.0,
+            group=4,
+            rgba=[0.8, 0.7, 0.5, 0.4],
+        )

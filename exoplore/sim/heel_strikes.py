@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def detect_heel_strikes(contact: np.ndarray, time: np.ndarray | None = None, min_interval: float = 0.3,
-                        threshold: float = 0.5) -> np.ndarray:
+def detect_heel_strikes(
+    contact: np.ndarray, time: np.ndarray | None = None, min_interval: float = 0.3, threshold: float = 0.5
+) -> np.ndarray:
     """Sample indices of heel strikes: rising edges of ``contact`` at least ``min_interval`` apart.
 
     ``contact`` is a bool array or a float signal (in contact where > ``threshold``). A strike

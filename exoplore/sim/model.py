@@ -46,9 +46,19 @@ from exoplore.sim.upper_body import (
     add_upper_body,
 )
 
-LEG_JOINTS = tuple(f"{j}_{s}" for s in ("r", "l") for j in (
-    "hip_flexion", "hip_adduction", "hip_rotation", "knee_angle", "ankle_angle", "subtalar_angle",
-    "mtp_angle"))
+LEG_JOINTS = tuple(
+    f"{j}_{s}"
+    for s in ("r", "l")
+    for j in (
+        "hip_flexion",
+        "hip_adduction",
+        "hip_rotation",
+        "knee_angle",
+        "ankle_angle",
+        "subtalar_angle",
+        "mtp_angle",
+    )
+)
 SWING_CLEARANCE_M = 0.01  # reset poses: the swing foot's lowest point this far above the stance foot's
 ROOT_DOF_NAMES = ("root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz")
 # myolegs' rigid torso subtree (sacrum, lumbar vertebrae, thorax, head, arm attachment)
@@ -56,8 +66,23 @@ _SCENE_DELETE_BODIES = ("sacrum",)
 _SCENE_DELETE_SITES = ("torso_root_attach",)
 # +90 deg about z: myolegs faces -y, ours faces +x
 _FACE_PLUS_X = (np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5))
-NAMED_BODIES = ("pelvis", "torso", "head", "femur_r", "femur_l", "tibia_r", "tibia_l", "calcn_r", "calcn_l",
-                "toes_r", "toes_l", "humerus_r", "humerus_l", "forearm_r", "forearm_l")
+NAMED_BODIES = (
+    "pelvis",
+    "torso",
+    "head",
+    "femur_r",
+    "femur_l",
+    "tibia_r",
+    "tibia_l",
+    "calcn_r",
+    "calcn_l",
+    "toes_r",
+    "toes_l",
+    "humerus_r",
+    "humerus_l",
+    "forearm_r",
+    "forearm_l",
+)
 
 
 @functools.cache
@@ -85,28 +110,28 @@ class HumanModel:
     exo_cfg: ExoConfig
     coupling: KneeCoupling
     muscle_names: tuple[str, ...]
-    muscle_actuators: np.ndarray   # (80,)
+    muscle_actuators: np.ndarray  # (80,)
     upper_joint_names: tuple[str, ...]
-    upper_actuators: np.ndarray    # (11,) motor tau_<joint>, same order as upper_joint_names
-    exo_actuators: np.ndarray      # (2,) exo_hip_r, exo_hip_l; (0,) without exo
-    dof_names: tuple[str, ...]     # (nv,) joint name per DoF; root_tx..root_rz for the free joint
-    dof_qposadr: np.ndarray        # (nv,) qpos column of each DoF; -1 for the root rotations
-    qpos_dofadr: np.ndarray        # (nq,) DoF of each qpos column; -1 for the root quaternion
-    indep_dofs: np.ndarray         # (31,)
+    upper_actuators: np.ndarray  # (11,) motor tau_<joint>, same order as upper_joint_names
+    exo_actuators: np.ndarray  # (2,) exo_hip_r, exo_hip_l; (0,) without exo
+    dof_names: tuple[str, ...]  # (nv,) joint name per DoF; root_tx..root_rz for the free joint
+    dof_qposadr: np.ndarray  # (nv,) qpos column of each DoF; -1 for the root rotations
+    qpos_dofadr: np.ndarray  # (nq,) DoF of each qpos column; -1 for the root quaternion
+    indep_dofs: np.ndarray  # (31,)
     indep_names: tuple[str, ...]
-    dep_dofs: np.ndarray           # (14,) in coupling order
-    pd_dofs: np.ndarray            # (25,) independent non-root DoFs: 14 leg + 11 upper body
-    pd_qpos: np.ndarray            # (25,) their qpos columns
+    dep_dofs: np.ndarray  # (14,) in coupling order
+    pd_dofs: np.ndarray  # (25,) independent non-root DoFs: 14 leg + 11 upper body
+    pd_qpos: np.ndarray  # (25,) their qpos columns
     pd_names: tuple[str, ...]
-    root_rows: np.ndarray          # rows of the independent list: root (6)
-    leg_rows: np.ndarray           # 14 leg DoFs (muscle driven)
-    upper_rows: np.ndarray         # 11 upper-body DoFs (motor driven)
-    pd_rows: np.ndarray            # leg_rows + upper_rows
-    hip_flexion_dofs: np.ndarray   # (2,) DoF of hip_flexion_r, hip_flexion_l (exo DoFs)
+    root_rows: np.ndarray  # rows of the independent list: root (6)
+    leg_rows: np.ndarray  # 14 leg DoFs (muscle driven)
+    upper_rows: np.ndarray  # 11 upper-body DoFs (motor driven)
+    pd_rows: np.ndarray  # leg_rows + upper_rows
+    hip_flexion_dofs: np.ndarray  # (2,) DoF of hip_flexion_r, hip_flexion_l (exo DoFs)
     body_ids: dict[str, int]
-    foot_geoms: np.ndarray         # collision geoms of the feet (boxes or myolegs capsules)
-    foot_geom_side: np.ndarray     # 0 right, 1 left, per foot geom
-    standing_qpos: np.ndarray      # (nq,)
+    foot_geoms: np.ndarray  # collision geoms of the feet (boxes or myolegs capsules)
+    foot_geom_side: np.ndarray  # 0 right, 1 left, per foot geom
+    standing_qpos: np.ndarray  # (nq,)
     human_mass: float
     exo_mass: float
     geometry: UpperBodyGeometry
@@ -130,8 +155,10 @@ class HumanModel:
         pd = gains_by_name(self.pd_names, gains, default=np.nan)
         missing = [n for n, g in zip(self.pd_names, pd, strict=True) if np.isnan(g)]
         if missing:
-            raise ConfigError(f"model.kp has no gain for DoFs {missing}; keys are fnmatch globs or name "
-                              f"prefixes, given: {sorted(gains)}")
+            raise ConfigError(
+                f"model.kp has no gain for DoFs {missing}; keys are fnmatch globs or name "
+                f"prefixes, given: {sorted(gains)}"
+            )
         kp_out = np.zeros(self.model.nv)
         kp_out[self.pd_dofs] = pd
         return kp_out, critical_damping(kp_out)
@@ -147,8 +174,9 @@ class HumanModel:
             self._scratch = mujoco.MjData(self.model)
         return self._scratch
 
-    def place_on_floor(self, qpos: np.ndarray, stance: np.ndarray | None = None,
-                       clearance: float = SWING_CLEARANCE_M) -> np.ndarray:
+    def place_on_floor(
+        self, qpos: np.ndarray, stance: np.ndarray | None = None, clearance: float = SWING_CLEARANCE_M
+    ) -> np.ndarray:
         """Copy of ``qpos`` (N, nq) or (nq,), couplings enforced, root height set so that the
         lowest point of the foot contact geoms touches the floor (z = 0).
 
@@ -164,13 +192,15 @@ class HumanModel:
         stance = None if stance is None else np.broadcast_to(np.asarray(stance, bool), (len(out), 2))
         for i, row in enumerate(out):  # resets only: a few mj_kinematics per sim
             if stance is not None and stance[i].sum() == 1:
-                row[:] = self._clear_swing_foot(row, swing=int(np.flatnonzero(~stance[i])[0]),
-                                                clearance=clearance, data=data)
+                row[:] = self._clear_swing_foot(
+                    row, swing=int(np.flatnonzero(~stance[i])[0]), clearance=clearance, data=data
+                )
             row[2] -= lowest_point(self.model, data, row, self.foot_geoms)
         return out.reshape(np.shape(qpos))
 
-    def _clear_swing_foot(self, qpos: np.ndarray, swing: int, clearance: float,
-                          data: mujoco.MjData) -> np.ndarray:
+    def _clear_swing_foot(
+        self, qpos: np.ndarray, swing: int, clearance: float, data: mujoco.MjData
+    ) -> np.ndarray:
         """``qpos`` with the ``swing`` side's (0 right, 1 left) foot raised just enough that its
         lowest point is ``clearance`` above the other foot's (unchanged if it is): first the
         toes extend at the MTP joint, as at toe-off (the reference holds them at 0; the walker
@@ -290,8 +320,11 @@ def foot_sensor_name(body: str) -> str:
 
 def _add_sensors(spec: mujoco.MjSpec) -> None:
     site, kind = mujoco.mjtObj.mjOBJ_SITE, mujoco.mjtSensor
-    for name, sensor in (("head_linacc", kind.mjSENS_FRAMELINACC), ("head_angacc", kind.mjSENS_FRAMEANGACC),
-                         ("head_gyro", kind.mjSENS_GYRO)):
+    for name, sensor in (
+        ("head_linacc", kind.mjSENS_FRAMELINACC),
+        ("head_angacc", kind.mjSENS_FRAMEANGACC),
+        ("head_gyro", kind.mjSENS_GYRO),
+    ):
         spec.add_sensor(name=name, type=sensor, objtype=site, objname="head")
     # Net floor contact force on each foot body, world frame (what the foot exerts on the world;
     # the GRF is minus it). cfrc_ext cannot serve: in MuJoCo 4 it also carries the spatial
@@ -299,8 +332,14 @@ def _add_sensors(spec: mujoco.MjSpec) -> None:
     body = mujoco.mjtObj.mjOBJ_BODY
     for side in FOOT_CONTACT_BODIES:
         for name in side:
-            sensor = spec.add_sensor(name=foot_sensor_name(name), type=kind.mjSENS_CONTACT, objtype=body,
-                                     objname=name, reftype=body, refname="world")
+            sensor = spec.add_sensor(
+                name=foot_sensor_name(name),
+                type=kind.mjSENS_CONTACT,
+                objtype=body,
+                objname=name,
+                reftype=body,
+                refname="world",
+            )
             sensor.intprm[:3] = _NET_CONTACT_FORCE
 
 
@@ -326,8 +365,10 @@ def build_model(model_cfg: ModelConfig | None = None, exo_cfg: ExoConfig | None 
     model_cfg = ModelConfig() if model_cfg is None else model_cfg
     exo_cfg = ExoConfig() if exo_cfg is None else exo_cfg
     if not isinstance(model_cfg, ModelConfig) or not isinstance(exo_cfg, ExoConfig):
-        raise TypeError(f"build_model takes a ModelConfig and an ExoConfig, got {type(model_cfg).__name__} "
-                        f"and {type(exo_cfg).__name__}")
+        raise TypeError(
+            f"build_model takes a ModelConfig and an ExoConfig, got {type(model_cfg).__name__} "
+            f"and {type(exo_cfg).__name__}"
+        )
     if model_cfg.name != "myolegs":
         raise ConfigError(f"model.name={model_cfg.name!r} is not allowed; allowed: 'myolegs'")
     spec = _myolegs_spec().copy()
@@ -352,8 +393,9 @@ def build_model(model_cfg: ModelConfig | None = None, exo_cfg: ExoConfig | None 
     return _index(model, model_cfg, exo_cfg, geometry)
 
 
-def _index(model: mujoco.MjModel, model_cfg: ModelConfig, exo_cfg: ExoConfig,
-           geometry: UpperBodyGeometry) -> HumanModel:
+def _index(
+    model: mujoco.MjModel, model_cfg: ModelConfig, exo_cfg: ExoConfig, geometry: UpperBodyGeometry
+) -> HumanModel:
     coupling = KneeCoupling(model)
     act_names = [model.actuator(i).name for i in range(model.nu)]
     muscles = np.flatnonzero(model.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
@@ -390,18 +432,41 @@ def _index(model: mujoco.MjModel, model_cfg: ModelConfig, exo_cfg: ExoConfig,
     standing = _standing(model, coupling, foot_geoms)
     model.key_qpos[model.key("stand").id] = standing
 
-    exo_bodies = [b for b in ("exo_pelvis", "exo_thigh_r", "exo_thigh_l") if mujoco.mj_name2id(
-        model, mujoco.mjtObj.mjOBJ_BODY, b) >= 0]
+    exo_bodies = [
+        b
+        for b in ("exo_pelvis", "exo_thigh_r", "exo_thigh_l")
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b) >= 0
+    ]
     exo_mass = float(sum(model.body(b).mass[0] for b in exo_bodies))
     return HumanModel(
-        model=model, model_cfg=model_cfg, exo_cfg=exo_cfg, coupling=coupling,
-        muscle_names=tuple(act_names[i] for i in muscles), muscle_actuators=muscles,
-        upper_joint_names=UPPER_JOINTS, upper_actuators=upper, exo_actuators=exo,
-        dof_names=tuple(dof_names), dof_qposadr=dof_qpos, qpos_dofadr=qpos_dof,
-        indep_dofs=indep, indep_names=indep_names, dep_dofs=coupling.dep_dofs.copy(),
-        pd_dofs=pd_dofs, pd_qpos=dof_qpos[pd_dofs], pd_names=tuple(dof_names[d] for d in pd_dofs),
-        root_rows=root_rows, leg_rows=leg_rows, upper_rows=upper_rows, pd_rows=pd_rows,
+        model=model,
+        model_cfg=model_cfg,
+        exo_cfg=exo_cfg,
+        coupling=coupling,
+        muscle_names=tuple(act_names[i] for i in muscles),
+        muscle_actuators=muscles,
+        upper_joint_names=UPPER_JOINTS,
+        upper_actuators=upper,
+        exo_actuators=exo,
+        dof_names=tuple(dof_names),
+        dof_qposadr=dof_qpos,
+        qpos_dofadr=qpos_dof,
+        indep_dofs=indep,
+        indep_names=indep_names,
+        dep_dofs=coupling.dep_dofs.copy(),
+        pd_dofs=pd_dofs,
+        pd_qpos=dof_qpos[pd_dofs],
+        pd_names=tuple(dof_names[d] for d in pd_dofs),
+        root_rows=root_rows,
+        leg_rows=leg_rows,
+        upper_rows=upper_rows,
+        pd_rows=pd_rows,
         hip_flexion_dofs=np.array([model.joint(j).dofadr[0] for j in EXO_JOINTS]),
         body_ids={b: model.body(b).id for b in NAMED_BODIES},
-        foot_geoms=foot_geoms, foot_geom_side=foot_side, standing_qpos=standing,
-        human_mass=float(model.body_mass.sum()) - exo_mass, exo_mass=exo_mass, geometry=geometry)
+        foot_geoms=foot_geoms,
+        foot_geom_side=foot_side,
+        standing_qpos=standing,
+        human_mass=float(model.body_mass.sum()) - exo_mass,
+        exo_mass=exo_mass,
+        geometry=geometry,
+    )

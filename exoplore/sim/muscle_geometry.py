@@ -29,8 +29,12 @@ SLOW_TWITCH = 0.5  # fraction of slow-twitch fibres
 VMAX = 10.0  # optimal fibre lengths per second
 FL_LMIN, FL_LMAX = 0.5, 1.6
 # IMR groups: multi-line muscles (REFERENCE sec. 6, 11)
-IMR_GROUP_PATTERNS = (("addmag", r"addmag(Dist|Isch|Mid|Prox)"), ("glmax", r"glmax\d"), ("glmed", r"glmed\d"),
-                      ("glmin", r"glmin\d"))
+IMR_GROUP_PATTERNS = (
+    ("addmag", r"addmag(Dist|Isch|Mid|Prox)"),
+    ("glmax", r"glmax\d"),
+    ("glmed", r"glmed\d"),
+    ("glmin", r"glmin\d"),
+)
 
 
 def max_isometric_force(gainprm: np.ndarray, acc0: np.ndarray | None = None) -> np.ndarray:
@@ -39,8 +43,10 @@ def max_isometric_force(gainprm: np.ndarray, acc0: np.ndarray | None = None) -> 
     force = gainprm[..., 2]
     if acc0 is None:
         if np.any(force < 0):
-            raise ValueError("some muscles have force < 0 (computed from scale); pass acc0 "
-                             "(model.actuator_acc0) to resolve F_max = scale / acc0")
+            raise ValueError(
+                "some muscles have force < 0 (computed from scale); pass acc0 "
+                "(model.actuator_acc0) to resolve F_max = scale / acc0"
+            )
         return force.copy()
     return np.where(force < 0, gainprm[..., 3] / np.maximum(MINVAL, acc0), force)
 
@@ -89,8 +95,9 @@ def active_force_length(l_norm, lmin, lmax):
     top_low = 1.0 - half_square(1.0 - l_norm, 1.0 - a)
     top_high = 1.0 - half_square(l_norm - 1.0, b - 1.0)
     falling = half_square(lmax - l_norm, lmax - b)
-    out = xp.where(l_norm <= a, rising,
-                   xp.where(l_norm <= 1.0, top_low, xp.where(l_norm <= b, top_high, falling)))
+    out = xp.where(
+        l_norm <= a, rising, xp.where(l_norm <= 1.0, top_low, xp.where(l_norm <= b, top_high, falling))
+    )
     return xp.where((l_norm < lmin) | (l_norm > lmax), 0.0, out)
 
 
@@ -113,16 +120,35 @@ class MuscleTable:
     lt: np.ndarray | None = None  # m, tendon slack length
 
     @classmethod
-    def from_arrays(cls, f_max, l0, mass=None, slow_twitch=SLOW_TWITCH, vmax=VMAX, fl_lmin=FL_LMIN,
-                    fl_lmax=FL_LMAX, names=(), lt=None) -> MuscleTable:
+    def from_arrays(
+        cls,
+        f_max,
+        l0,
+        mass=None,
+        slow_twitch=SLOW_TWITCH,
+        vmax=VMAX,
+        fl_lmin=FL_LMIN,
+        fl_lmax=FL_LMAX,
+        names=(),
+        lt=None,
+    ) -> MuscleTable:
         f = np.array(f_max, dtype=np.float64)
         lo = np.array(l0, dtype=np.float64)
 
         def full(x: object) -> np.ndarray:
             return np.broadcast_to(np.asarray(x, dtype=np.float64), f.shape).copy()
 
-        table = cls(f, lo, full(muscle_mass(f, lo) if mass is None else mass), full(slow_twitch),
-                    full(vmax), full(fl_lmin), full(fl_lmax), tuple(names), None if lt is None else full(lt))
+        table = cls(
+            f,
+            lo,
+            full(muscle_mass(f, lo) if mass is None else mass),
+            full(slow_twitch),
+            full(vmax),
+            full(fl_lmin),
+            full(fl_lmax),
+            tuple(names),
+            None if lt is None else full(lt),
+        )
         table.check()
         return table
 
@@ -134,9 +160,16 @@ class MuscleTable:
         ids = np.flatnonzero(model.actuator_gaintype == mujoco.mjtGain.mjGAIN_MUSCLE)
         gain = model.actuator_gainprm[ids]
         l0, lt = muscle_geometry(gain, model.actuator_lengthrange[ids])
-        return cls.from_arrays(max_isometric_force(gain, model.actuator_acc0[ids]), l0,
-                               slow_twitch=slow_twitch, vmax=gain[:, 6], fl_lmin=gain[:, 4],
-                               fl_lmax=gain[:, 5], names=[model.actuator(int(i)).name for i in ids], lt=lt)
+        return cls.from_arrays(
+            max_isometric_force(gain, model.actuator_acc0[ids]),
+            l0,
+            slow_twitch=slow_twitch,
+            vmax=gain[:, 6],
+            fl_lmin=gain[:, 4],
+            fl_lmax=gain[:, 5],
+            names=[model.actuator(int(i)).name for i in ids],
+            lt=lt,
+        )
 
     def check(self) -> None:
         for key in ("f_max", "l0", "mass", "vmax"):
@@ -167,8 +200,11 @@ class MuscleTable:
     def imr_groups(self) -> dict[str, np.ndarray]:
         """'<group>_<side>' -> muscle indices."""
         n = len(self.names)
-        return {f"{g}_{s}": np.array([i for i in range(n) if self.group[i] == g and self.side[i] == s])
-                for g, _ in IMR_GROUP_PATTERNS for s in ("r", "l")}
+        return {
+            f"{g}_{s}": np.array([i for i in range(n) if self.group[i] == g and self.side[i] == s])
+            for g, _ in IMR_GROUP_PATTERNS
+            for s in ("r", "l")
+        }
 
     @cached_property
     def mirror(self) -> np.ndarray:

@@ -42,8 +42,9 @@ def muscle_table(human: HumanModel) -> MuscleTable:
     return MuscleTable.from_mujoco(human.model)
 
 
-def muscle_gain(length: np.ndarray, velocity: np.ndarray, lengthrange: np.ndarray, acc0: np.ndarray,
-                prm: np.ndarray) -> np.ndarray:
+def muscle_gain(
+    length: np.ndarray, velocity: np.ndarray, lengthrange: np.ndarray, acc0: np.ndarray, prm: np.ndarray
+) -> np.ndarray:
     """Vectorised ``mju_muscleGain``: active force per unit activation (<= 0, MuJoCo's sign).
 
     length, velocity: (...); lengthrange: (..., 2); acc0: (...); prm: (..., >= 9) gainprm.
@@ -55,8 +56,11 @@ def muscle_gain(length: np.ndarray, velocity: np.ndarray, lengthrange: np.ndarra
     fl = active_force_length(L, prm[..., 4], prm[..., 5])
     # velocity curve
     y = fvmax - 1
-    fv = np.select([V <= -1, V <= 0, V <= y],
-                   [0.0, (V + 1) * (V + 1), fvmax - (y - V) * (y - V) / np.maximum(MINVAL, y)], fvmax)
+    fv = np.select(
+        [V <= -1, V <= 0, V <= y],
+        [0.0, (V + 1) * (V + 1), fvmax - (y - V) * (y - V) / np.maximum(MINVAL, y)],
+        fvmax,
+    )
     return -force * fl * fv
 
 
@@ -68,8 +72,9 @@ def muscle_bias(length: np.ndarray, lengthrange: np.ndarray, acc0: np.ndarray, p
     b = 0.5 * (1 + lmax)
     x_in = (L - 1) / np.maximum(MINVAL, b - 1)
     x_out = (L - b) / np.maximum(MINVAL, b - 1)
-    return np.select([L <= 1, L <= b], [0.0, -force * fpmax * 0.5 * x_in * x_in],
-                     -force * fpmax * (0.5 + x_out))
+    return np.select(
+        [L <= 1, L <= b], [0.0, -force * fpmax * 0.5 * x_in * x_in], -force * fpmax * (0.5 + x_out)
+    )
 
 
 def related_dofs(model: mujoco.MjModel, tendon: int) -> list[int]:
@@ -93,7 +98,7 @@ def related_dofs(model: mujoco.MjModel, tendon: int) -> list[int]:
     chains = [chain(b) for b in bodies]
     common = set(chains[0]).intersection(*chains[1:])
     lca = next(b for b in chains[0] if b in common)
-    below = {b for c in chains for b in c[:c.index(lca)]}
+    below = {b for c in chains for b in c[: c.index(lca)]}
     return [d for d in range(model.nv) if int(model.dof_bodyid[d]) in below]
 
 
@@ -104,8 +109,9 @@ class MuscleCurves:
     reference functions up to rounding (the length curve is written in the equivalent form
     ``g(clip(min(t, s), 0, 1))`` with t, s the normalised distances from lmin and lmax)."""
 
-    def __init__(self, lengthrange: np.ndarray, acc0: np.ndarray, gainprm: np.ndarray,
-                 biasprm: np.ndarray) -> None:
+    def __init__(
+        self, lengthrange: np.ndarray, acc0: np.ndarray, gainprm: np.ndarray, biasprm: np.ndarray
+    ) -> None:
         lr0 = lengthrange[..., 0]
 
         def consts(prm):
@@ -145,12 +151,12 @@ class MuscleCurves:
         np.minimum(u, w, out=w)
         w *= w
         w *= 2.0
-        fl = np.subtract(1.0, w)             # 1 - 2 w^2 above the half-way point ...
-        np.copyto(fl, w, where=u <= 0.5)     # ... 2 w^2 below
+        fl = np.subtract(1.0, w)  # 1 - 2 w^2 above the half-way point ...
+        np.copyto(fl, w, where=u <= 0.5)  # ... 2 w^2 below
         np.multiply(velocity, self.inv_v, out=V)
         np.clip(V, -1.0, 0.0, out=vn)
         vn += 1.0
-        vn *= vn                             # (V + 1)^2 for V <= 0
+        vn *= vn  # (V + 1)^2 for V <= 0
         np.clip(V, 0.0, self.y, out=vp)
         np.subtract(self.y, vp, out=vp)
         vp *= vp
@@ -257,15 +263,17 @@ class MuscleAffineMap:
             rows_i = []
             for d in related_dofs(m, int(m.actuator_trnid[a, 0])):
                 if dof_row[d] < 0:
-                    raise ValueError(f"muscle {human.muscle_names[i]!r} acts on DoF {human.dof_names[d]!r}, "
-                                     "which is not among the map's rows")
+                    raise ValueError(
+                        f"muscle {human.muscle_names[i]!r} acts on DoF {human.dof_names[d]!r}, "
+                        "which is not among the map's rows"
+                    )
                 if dof_row[d] not in rows_i:
                     rows_i.append(int(dof_row[d]))
             related.append(rows_i)
         self.width = max(len(r) for r in related)
         self.related_rows = np.full((nm, self.width), -1)
         for i, r in enumerate(related):
-            self.related_rows[i, :len(r)] = r
+            self.related_rows[i, : len(r)] = r
 
         # sparse moment entries of the muscle rows that land in a related slot, sorted by slot
         data = mujoco.MjData(m)
@@ -328,13 +336,20 @@ class MuscleAffineMap:
     def moment_reduced(self, moment: np.ndarray, qpos: np.ndarray) -> np.ndarray:
         """Projected moment arms per nonempty slot (N, n_slots) from MuJoCo's sparse moment."""
         both = moment[:, self._take_all]  # one gather of the independent and dependent entries
-        arm, extra = both[:, :self._n_main], both[:, self._n_main:]
+        arm, extra = both[:, : self._n_main], both[:, self._n_main :]
         extra *= self.human.coupling.derivative(qpos)[:, self._dep_extra]
         arm[:, self._multi_pos] += extra @ self._extra_sum
         return arm
 
-    def __call__(self, qpos: np.ndarray, moment: np.ndarray, length: np.ndarray, velocity: np.ndarray,
-                 gainprm: np.ndarray | None = None, biasprm: np.ndarray | None = None) -> MuscleForces:
+    def __call__(
+        self,
+        qpos: np.ndarray,
+        moment: np.ndarray,
+        length: np.ndarray,
+        velocity: np.ndarray,
+        gainprm: np.ndarray | None = None,
+        biasprm: np.ndarray | None = None,
+    ) -> MuscleForces:
         """Affine terms at N states.
 
         qpos (N, nq); moment (N, nJmom) ``actuator_moment``; length, velocity (N, nu)
@@ -346,15 +361,28 @@ class MuscleAffineMap:
         ln = length[:, self._cols]
         gain = curves.gain(ln, velocity[:, self._cols])
         bias = curves.bias(ln)
-        arm = self.moment_reduced(moment, qpos)                 # (N, n_slots)
+        arm = self.moment_reduced(moment, qpos)  # (N, n_slots)
         a_red = np.zeros((n, self.nm * self.width))
         a_red[:, self._slots] = arm * gain[:, self._muscle_of_slot]
         b = (arm * bias[:, self._muscle_of_slot]) @ self._row_scatter
-        return MuscleForces(A_reduced=a_red.reshape(n, self.nm, self.width), b=b, gain=gain, bias=bias,
-                            related_rows=self.related_rows, n_rows=len(self.rows))
+        return MuscleForces(
+            A_reduced=a_red.reshape(n, self.nm, self.width),
+            b=b,
+            gain=gain,
+            bias=bias,
+            related_rows=self.related_rows,
+            n_rows=len(self.rows),
+        )
 
-    def dense_terms(self, qpos: np.ndarray, moment: np.ndarray, length: np.ndarray, velocity: np.ndarray,
-                    curves: MuscleCurves, A_out: np.ndarray) -> DenseTerms:
+    def dense_terms(
+        self,
+        qpos: np.ndarray,
+        moment: np.ndarray,
+        length: np.ndarray,
+        velocity: np.ndarray,
+        curves: MuscleCurves,
+        A_out: np.ndarray,
+    ) -> DenseTerms:
         """Hot-path form of ``__call__``: the same A (dense, written into ``A_out``), b, gain and
         bias, plus A's nonzero entries in float64 (``slots``, flat positions ``dense_pos``).
 
@@ -370,7 +398,7 @@ class MuscleAffineMap:
         ln = length[:, self._cols]
         gain = curves.gain(ln, velocity[:, self._cols])
         bias = curves.bias(ln)
-        arm = self.moment_reduced(moment, qpos)                 # (N, n_slots)
+        arm = self.moment_reduced(moment, qpos)  # (N, n_slots)
         slots = arm * gain[:, self._muscle_of_slot]
         A_out.reshape(n, -1)[:, self.dense_pos] = slots
         b = (arm * bias[:, self._muscle_of_slot]) @ self._row_scatter
@@ -378,5 +406,11 @@ class MuscleAffineMap:
 
     def from_backend(self, backend) -> MuscleForces:
         """Affine terms at the current states of a :class:`exoplore.sim.physics.PhysicsBackend`."""
-        return self(backend.qpos, backend.actuator_moment, backend.actuator_length, backend.actuator_velocity,
-                    backend.gainprm, backend.biasprm)
+        return self(
+            backend.qpos,
+            backend.actuator_moment,
+            backend.actuator_length,
+            backend.actuator_velocity,
+            backend.gainprm,
+            backend.biasprm,
+        )

@@ -24,13 +24,26 @@ import mujoco.batch
 import numpy as np
 
 _W = mujoco.mjtWarning
-_INSTABILITY_WARNINGS = np.array([int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC,
-                                                   _W.mjWARN_BADCTRL)])
+_INSTABILITY_WARNINGS = np.array(
+    [int(w) for w in (_W.mjWARN_BADQPOS, _W.mjWARN_BADQVEL, _W.mjWARN_BADQACC, _W.mjWARN_BADCTRL)]
+)
 # derived fields bound by default: what stable PD, the muscle map, rewards and obs read
 # (cfrc_ext is not among them: in MuJoCo 4 it includes the spatial tendons' pull on each body, so
 # the feet's floor contact comes from contact sensors in sensordata; bind it explicitly if needed)
-DEFAULT_FIELDS = ("M", "qfrc_bias", "qfrc_passive", "actuator_moment", "actuator_length", "actuator_velocity",
-                  "actuator_force", "xpos", "xquat", "cvel", "subtree_com", "sensordata")
+DEFAULT_FIELDS = (
+    "M",
+    "qfrc_bias",
+    "qfrc_passive",
+    "actuator_moment",
+    "actuator_length",
+    "actuator_velocity",
+    "actuator_force",
+    "xpos",
+    "xquat",
+    "cvel",
+    "subtree_com",
+    "sensordata",
+)
 
 
 def _ids(ids, nsim: int) -> np.ndarray:
@@ -55,19 +68,19 @@ class PhysicsBackend(ABC):
     # --- state (live arrays; write qpos/qvel through reset) -------------------------------------
     @property
     @abstractmethod
-    def qpos(self) -> np.ndarray: ...        # (N, nq)
+    def qpos(self) -> np.ndarray: ...  # (N, nq)
 
     @property
     @abstractmethod
-    def qvel(self) -> np.ndarray: ...        # (N, nv)
+    def qvel(self) -> np.ndarray: ...  # (N, nv)
 
     @property
     @abstractmethod
-    def ctrl(self) -> np.ndarray: ...        # (N, nu), writable
+    def ctrl(self) -> np.ndarray: ...  # (N, nu), writable
 
     @property
     @abstractmethod
-    def time(self) -> np.ndarray: ...        # (N,)
+    def time(self) -> np.ndarray: ...  # (N,)
 
     @property
     @abstractmethod
@@ -76,7 +89,7 @@ class PhysicsBackend(ABC):
     # --- derived fields at the current state ------------------------------------------------------
     @property
     @abstractmethod
-    def qfrc_bias(self) -> np.ndarray: ...   # (N, nv) Coriolis, centrifugal, gravity
+    def qfrc_bias(self) -> np.ndarray: ...  # (N, nv) Coriolis, centrifugal, gravity
 
     @property
     @abstractmethod
@@ -92,15 +105,15 @@ class PhysicsBackend(ABC):
 
     @property
     @abstractmethod
-    def cfrc_ext(self) -> np.ndarray: ...    # (N, nbody, 6) contact + external wrench (rot, lin)
+    def cfrc_ext(self) -> np.ndarray: ...  # (N, nbody, 6) contact + external wrench (rot, lin)
 
     @property
     @abstractmethod
-    def xpos(self) -> np.ndarray: ...        # (N, nbody, 3)
+    def xpos(self) -> np.ndarray: ...  # (N, nbody, 3)
 
     @property
     @abstractmethod
-    def xquat(self) -> np.ndarray: ...       # (N, nbody, 4)
+    def xquat(self) -> np.ndarray: ...  # (N, nbody, 4)
 
     @abstractmethod
     def mass_matrix(self, out: np.ndarray | None = None) -> np.ndarray:
@@ -125,16 +138,16 @@ class PhysicsBackend(ABC):
     # --- per-sim model parameters ---------------------------------------------------------------
     @property
     @abstractmethod
-    def gainprm(self) -> np.ndarray: ...     # (N, nu, 10), writable
+    def gainprm(self) -> np.ndarray: ...  # (N, nu, 10), writable
 
     @property
     @abstractmethod
-    def biasprm(self) -> np.ndarray: ...     # (N, nu, 10), writable
+    def biasprm(self) -> np.ndarray: ...  # (N, nu, 10), writable
 
     # --- stepping -------------------------------------------------------------------------------
     @property
     @abstractmethod
-    def unstable(self) -> np.ndarray: ...    # (N,) bool, sticky until reset
+    def unstable(self) -> np.ndarray: ...  # (N,) bool, sticky until reset
 
     @abstractmethod
     def step(self, ctrl: np.ndarray | None = None, nstep: int = 1) -> np.ndarray:
@@ -158,15 +171,17 @@ class BatchBackend(PhysicsBackend):
     hot path reads, since each costs a copy per step.
     """
 
-    def __init__(self, model: mujoco.MjModel, nsim: int, nthread: int = 2,
-                 fields: tuple[str, ...] = DEFAULT_FIELDS) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, nsim: int, nthread: int = 2, fields: tuple[str, ...] = DEFAULT_FIELDS
+    ) -> None:
         if nsim < 1 or nthread < 1:
             raise ValueError(f"nsim={nsim}, nthread={nthread}: both must be >= 1")
         self.model, self.nsim = model, nsim
         self.batch = mujoco.batch.Batch(model, nsim, nthread, persistent=True)
         b = self.batch
         self._qpos, self._qvel, self._ctrl, self._time, self._applied = (
-            b.bind(f) for f in ("qpos", "qvel", "ctrl", "time", "qfrc_applied"))
+            b.bind(f) for f in ("qpos", "qvel", "ctrl", "time", "qfrc_applied")
+        )
         self._fields = {name: b.bind(name) for name in dict.fromkeys((*fields, "M"))}
         self._gainprm = b.expand("actuator_gainprm")
         self._biasprm = b.expand("actuator_biasprm")
@@ -187,11 +202,14 @@ class BatchBackend(PhysicsBackend):
         there (one finiteness test then covers both), else None."""
         item = state.itemsize
         start = (self._qpos.ctypes.data - state.ctypes.data) // item
-        if not (0 <= start and start + nq + nv <= state.shape[1]
-                and self._qvel.ctypes.data == self._qpos.ctypes.data + nq * item
-                and self._qpos.strides[0] == self._qvel.strides[0] == state.strides[0]):
+        if not (
+            0 <= start
+            and start + nq + nv <= state.shape[1]
+            and self._qvel.ctypes.data == self._qpos.ctypes.data + nq * item
+            and self._qpos.strides[0] == self._qvel.strides[0] == state.strides[0]
+        ):
             return None
-        view = state[:, start:start + nq + nv]
+        view = state[:, start : start + nq + nv]
         same = np.shares_memory(view, self._qpos) and np.shares_memory(view, self._qvel)
         return view if same else None
 
@@ -224,8 +242,10 @@ class BatchBackend(PhysicsBackend):
 
     def field(self, name: str) -> np.ndarray:
         if name not in self._fields:
-            raise KeyError(f"field {name!r} is not bound; pass it in BatchBackend(fields=...); "
-                           f"bound: {', '.join(self._fields)}")
+            raise KeyError(
+                f"field {name!r} is not bound; pass it in BatchBackend(fields=...); "
+                f"bound: {', '.join(self._fields)}"
+            )
         return self._fields[name]
 
     @property

@@ -61,8 +61,12 @@ REFERENCE_CYCLE_S = 1.1
 
 def target_speed(stride_ratio, cadence_ratio) -> np.ndarray:
     """Target walking speed (m/s) = stride_ratio * 1.34 m * cadence_ratio / 1.1 s."""
-    return _positive("stride_ratio", stride_ratio) * REFERENCE_STRIDE_M * _positive(
-        "cadence_ratio", cadence_ratio) / REFERENCE_CYCLE_S
+    return (
+        _positive("stride_ratio", stride_ratio)
+        * REFERENCE_STRIDE_M
+        * _positive("cadence_ratio", cadence_ratio)
+        / REFERENCE_CYCLE_S
+    )
 
 
 def phase_rate(cadence_ratio) -> np.ndarray:

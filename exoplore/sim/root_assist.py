@@ -55,8 +55,13 @@ class NoAssist:
     def strength(self, time: np.ndarray) -> np.ndarray:
         return np.zeros_like(time)
 
-    def update(self, iteration: int, mean_episode_s: float, horizon_s: float,
-               term_means: dict[str, float] | None = None) -> bool:
+    def update(
+        self,
+        iteration: int,
+        mean_episode_s: float,
+        horizon_s: float,
+        term_means: dict[str, float] | None = None,
+    ) -> bool:
         return False
 
     def state_dict(self) -> dict[str, Any]:
@@ -70,13 +75,30 @@ class NoAssist:
 class RootSpring:
     """Pelvis servo on the free root joint; see the module docstring for the terms."""
 
-    def __init__(self, kp_lateral: float = 1000.0, kp_vertical: float = 1000.0, kv_linear: float = 500.0,
-                 kv_forward: float = 500.0, kp_rotation: float = 1000.0, kv_rotation: float = 100.0,
-                 episode_decay_s: float = 10.0, episode_floor: float = 0.3, decay: float = 0.8,
-                 length_frac: float = 0.7, min_interval: int = 10, off_below: float = 1.0,
-                 min_terms: dict[str, float] | None = None) -> None:
-        gains = dict(kp_lateral=kp_lateral, kp_vertical=kp_vertical, kv_linear=kv_linear,
-                     kv_forward=kv_forward, kp_rotation=kp_rotation, kv_rotation=kv_rotation)
+    def __init__(
+        self,
+        kp_lateral: float = 1000.0,
+        kp_vertical: float = 1000.0,
+        kv_linear: float = 500.0,
+        kv_forward: float = 500.0,
+        kp_rotation: float = 1000.0,
+        kv_rotation: float = 100.0,
+        episode_decay_s: float = 10.0,
+        episode_floor: float = 0.3,
+        decay: float = 0.8,
+        length_frac: float = 0.7,
+        min_interval: int = 10,
+        off_below: float = 1.0,
+        min_terms: dict[str, float] | None = None,
+    ) -> None:
+        gains = dict(
+            kp_lateral=kp_lateral,
+            kp_vertical=kp_vertical,
+            kv_linear=kv_linear,
+            kv_forward=kv_forward,
+            kp_rotation=kp_rotation,
+            kv_rotation=kv_rotation,
+        )
         for key, value in gains.items():
             _check(value >= 0, key, value, ">= 0")
         _check(episode_decay_s > 0, "episode_decay_s", episode_decay_s, "> 0 s")
@@ -133,8 +155,13 @@ class RootSpring:
         return s * np.concatenate([lin, rot], axis=1)
 
     # ------------------------------------------------------------------ across training
-    def update(self, iteration: int, mean_episode_s: float, horizon_s: float,
-               term_means: dict[str, float] | None = None) -> bool:
+    def update(
+        self,
+        iteration: int,
+        mean_episode_s: float,
+        horizon_s: float,
+        term_means: dict[str, float] | None = None,
+    ) -> bool:
         """Weaken by ``decay`` when episodes are long enough (and ``min_terms`` are met by the
         batch's reward-term means ``term_means``); True when it changed."""
         for key, value in (term_means or {}).items():
@@ -189,8 +216,15 @@ def _quat_conj(q: np.ndarray) -> np.ndarray:
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     w1, x1, y1, z1 = a.T
     w2, x2, y2, z2 = b.T
-    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=1)
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=1,
+    )
 
 
 def _rotvec(q: np.ndarray) -> np.ndarray:

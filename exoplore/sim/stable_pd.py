@@ -179,8 +179,12 @@ class StablePD:
 
     def _check(self, matrix: tuple, bias, qvel, pos_error, tau_ext) -> None:
         n, nv = qvel.shape[0], self.nv
-        for name, arr, shape in (matrix, ("bias", bias, (n, nv)), ("qvel", qvel, (n, nv)),
-                                 ("pos_error", pos_error, (n, nv))):
+        for name, arr, shape in (
+            matrix,
+            ("bias", bias, (n, nv)),
+            ("qvel", qvel, (n, nv)),
+            ("pos_error", pos_error, (n, nv)),
+        ):
             if arr.shape != shape:
                 raise ValueError(f"{name} has shape {arr.shape}; expected {shape} (N={n}, nv={nv})")
         if tau_ext is not None and tau_ext.shape != (n, nv):
@@ -215,8 +219,8 @@ class _SparseWorkspace:
         self._lower, self._upper = rows * nv + cols, cols * nv + rows
         self.vals, self.rhs, self.out = np.zeros((n, model.nM)), np.zeros((n, nv)), np.zeros((n, nv))
         self.vals_rows = list(self.vals)
-        self.rhs_rows = [self.rhs[i:i + 1] for i in range(n)]
-        self.out_rows = [self.out[i:i + 1] for i in range(n)]
+        self.rhs_rows = [self.rhs[i : i + 1] for i in range(n)]
+        self.out_rows = [self.out[i : i + 1] for i in range(n)]
 
     def dense(self, vals: np.ndarray) -> np.ndarray:
         """(k, nM) CSR lower triangles -> (k, nv, nv) symmetric dense matrices."""

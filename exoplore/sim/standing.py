@@ -46,12 +46,15 @@ def com_ahead_of_ankles(human: HumanModel, qpos: np.ndarray) -> float:
 
 def quiet_standing_qpos(human: HumanModel, com_ahead_m: float = COM_AHEAD_OF_ANKLE_M) -> np.ndarray:
     """The neutral pose leaned forward until its centre of mass is ``com_ahead_m`` before the ankles."""
+
     def gap(angle: float) -> float:
         return com_ahead_of_ankles(human, lean_about_ankles(human, angle)) - com_ahead_m
 
     if gap(0.0) >= 0.0:
         return lean_about_ankles(human, 0.0)
     if gap(MAX_LEAN_RAD) < 0.0:
-        raise ValueError(f"com_ahead_m={com_ahead_m} needs a lean beyond {MAX_LEAN_RAD} rad; "
-                         f"allowed: at most {gap(MAX_LEAN_RAD) + com_ahead_m:.3f} m")
+        raise ValueError(
+            f"com_ahead_m={com_ahead_m} needs a lean beyond {MAX_LEAN_RAD} rad; "
+            f"allowed: at most {gap(MAX_LEAN_RAD) + com_ahead_m:.3f} m"
+        )
     return lean_about_ankles(human, brentq(gap, 0.0, MAX_LEAN_RAD, xtol=1e-6))

@@ -25,33 +25,53 @@ import mujoco
 # de Leva (1996) segment masses, fraction of body mass. torso = upper + middle trunk
 # (0.1596 + 0.1633); the lower trunk (0.1117) is myolegs' pelvis.
 MASS_FRACTION = {"head": 0.0694, "torso": 0.3229, "upper_arm": 0.0271, "forearm_hand": 0.0162 + 0.0061}
-UPPER_BODY_FRACTION = MASS_FRACTION["head"] + MASS_FRACTION["torso"] + 2 * (
-    MASS_FRACTION["upper_arm"] + MASS_FRACTION["forearm_hand"])
+UPPER_BODY_FRACTION = (
+    MASS_FRACTION["head"]
+    + MASS_FRACTION["torso"]
+    + 2 * (MASS_FRACTION["upper_arm"] + MASS_FRACTION["forearm_hand"])
+)
 
 # Winter (2009) fractions of body height H
-SHOULDER_HEIGHT = 0.81   # shoulder joint centre (acromion 0.818 H)
+SHOULDER_HEIGHT = 0.81  # shoulder joint centre (acromion 0.818 H)
 HEAD_CENTRE_HEIGHT = 0.935  # between chin (0.870 H) and vertex (1.0 H)
 HEAD_RADIUS = 0.065
 SHOULDER_HALF_WIDTH = 0.105  # joint centres; biacromial breadth is 0.259 H
 UPPER_ARM_LENGTH = 0.186
 FOREARM_LENGTH = 0.146
 HAND_LENGTH = 0.108
-UPPER_ARM_COM = 0.436    # from the shoulder, fraction of the upper-arm length
+UPPER_ARM_COM = 0.436  # from the shoulder, fraction of the upper-arm length
 UPPER_ARM_GYRATION = 0.322
 FOREARM_HAND_COM = 0.682  # from the elbow, fraction of the forearm length
 FOREARM_HAND_GYRATION = 0.468
-TRUNK_DEPTH = 0.11       # anterior-posterior extent of the trunk box used for inertia
+TRUNK_DEPTH = 0.11  # anterior-posterior extent of the trunk box used for inertia
 TRUNK_WIDTH = 0.19
 
 # lumbar joint in the pelvis frame: myolegs' own L5 body position
 LUMBAR_IN_PELVIS = (-0.098, 0.071, 0.0)
 
 # (joint, body, axis for _r / unsided, mirrored axis for _l, range rad)
-UPPER_JOINTS = ("lumbar_extension", "lumbar_bending", "lumbar_rotation",
-                "arm_flex_r", "arm_add_r", "arm_rot_r", "elbow_flex_r",
-                "arm_flex_l", "arm_add_l", "arm_rot_l", "elbow_flex_l")
-_RANGES = {"lumbar_extension": (-1.0, 0.5), "lumbar_bending": (-0.5, 0.5), "lumbar_rotation": (-0.6, 0.6),
-           "arm_flex": (-1.2, 1.6), "arm_add": (-2.0, 0.3), "arm_rot": (-1.5, 1.5), "elbow_flex": (0.0, 2.5)}
+UPPER_JOINTS = (
+    "lumbar_extension",
+    "lumbar_bending",
+    "lumbar_rotation",
+    "arm_flex_r",
+    "arm_add_r",
+    "arm_rot_r",
+    "elbow_flex_r",
+    "arm_flex_l",
+    "arm_add_l",
+    "arm_rot_l",
+    "elbow_flex_l",
+)
+_RANGES = {
+    "lumbar_extension": (-1.0, 0.5),
+    "lumbar_bending": (-0.5, 0.5),
+    "lumbar_rotation": (-0.6, 0.6),
+    "arm_flex": (-1.2, 1.6),
+    "arm_add": (-2.0, 0.3),
+    "arm_rot": (-1.5, 1.5),
+    "elbow_flex": (0.0, 2.5),
+}
 JOINT_ARMATURE = 0.01
 JOINT_DAMPING = 0.5
 MOTOR_LIMIT = 500.0  # Nm, ctrlrange of the tau_<joint> motors
@@ -62,7 +82,7 @@ class UpperBodyGeometry:
     """Segment lengths (m) and masses (kg) of the upper body for one subject."""
 
     trunk_length: float  # lumbar joint to shoulder joints
-    head_height: float   # shoulder joints to head centre
+    head_height: float  # shoulder joints to head centre
     head_radius: float
     shoulder_half_width: float
     upper_arm: float
@@ -78,15 +98,23 @@ class UpperBodyGeometry:
         trunk = SHOULDER_HEIGHT * height - lumbar_height
         if trunk < 0.15:
             least = (lumbar_height + 0.15) / SHOULDER_HEIGHT
-            raise ValueError(f"model.height={height} m leaves a trunk of {trunk:.3f} m above the "
-                             f"myolegs pelvis (lumbar joint at {lumbar_height:.3f} m); allowed: a height "
-                             f"that gives >= 0.15 m, i.e. >= {least:.2f} m")
+            raise ValueError(
+                f"model.height={height} m leaves a trunk of {trunk:.3f} m above the "
+                f"myolegs pelvis (lumbar joint at {lumbar_height:.3f} m); allowed: a height "
+                f"that gives >= 0.15 m, i.e. >= {least:.2f} m"
+            )
         return UpperBodyGeometry(
-            trunk_length=trunk, head_height=(HEAD_CENTRE_HEIGHT - SHOULDER_HEIGHT) * height,
-            head_radius=HEAD_RADIUS * height, shoulder_half_width=SHOULDER_HALF_WIDTH * height,
-            upper_arm=UPPER_ARM_LENGTH * height, forearm=FOREARM_LENGTH * height, hand=HAND_LENGTH * height,
-            trunk_depth=TRUNK_DEPTH * height, trunk_width=TRUNK_WIDTH * height,
-            mass={k: f * body_mass for k, f in MASS_FRACTION.items()})
+            trunk_length=trunk,
+            head_height=(HEAD_CENTRE_HEIGHT - SHOULDER_HEIGHT) * height,
+            head_radius=HEAD_RADIUS * height,
+            shoulder_half_width=SHOULDER_HALF_WIDTH * height,
+            upper_arm=UPPER_ARM_LENGTH * height,
+            forearm=FOREARM_LENGTH * height,
+            hand=HAND_LENGTH * height,
+            trunk_depth=TRUNK_DEPTH * height,
+            trunk_width=TRUNK_WIDTH * height,
+            mass={k: f * body_mass for k, f in MASS_FRACTION.items()},
+        )
 
 
 def _box_inertia(mass: float, dx: float, dy: float, dz: float) -> list[float]:
@@ -101,8 +129,15 @@ def _rod_inertia(mass: float, gyration: float, radius: float) -> list[float]:
 
 def _hinge(body: mujoco.MjsBody, name: str, axis: tuple[float, float, float]) -> None:
     key = name.removesuffix("_r").removesuffix("_l")
-    body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis), range=list(_RANGES[key]),
-                   limited=mujoco.mjtLimited.mjLIMITED_TRUE, armature=JOINT_ARMATURE, damping=JOINT_DAMPING)
+    body.add_joint(
+        name=name,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=list(axis),
+        range=list(_RANGES[key]),
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+        armature=JOINT_ARMATURE,
+        damping=JOINT_DAMPING,
+    )
 
 
 def _visual(body: mujoco.MjsBody, **kw) -> None:
@@ -122,8 +157,12 @@ def add_upper_body(spec: mujoco.MjSpec, geo: UpperBodyGeometry) -> None:
     _hinge(torso, "lumbar_bending", (1, 0, 0))
     _hinge(torso, "lumbar_rotation", (0, 1, 0))
     _visual(torso, type=capsule, fromto=[0, 0.06, 0, 0, L - 0.04, 0], size=[0.09, 0, 0])
-    _visual(torso, type=capsule, fromto=[0, L - 0.03, -0.8 * geo.shoulder_half_width,
-                                         0, L - 0.03, 0.8 * geo.shoulder_half_width], size=[0.05, 0, 0])
+    _visual(
+        torso,
+        type=capsule,
+        fromto=[0, L - 0.03, -0.8 * geo.shoulder_half_width, 0, L - 0.03, 0.8 * geo.shoulder_half_width],
+        size=[0.05, 0, 0],
+    )
 
     head = torso.add_body(name="head", pos=[0.0, L + geo.head_height, 0.0])  # welded to the torso
     m_h, r_h = geo.mass["head"], geo.head_radius
