@@ -46,7 +46,7 @@ from exoplore.sim.muscle_geometry import muscle_geometry
 from exoplore.sim.muscles import MuscleAffineMap
 from exoplore.sim.reference_gait import ReferenceGait, phase_rate, step_length, target_speed
 from exoplore.sim.stable_pd import StablePD
-from exoplore.sim.standing import quiet_standing_qpos
+from exoplore.sim.standing import StandingReference, quiet_standing_qpos
 
 CONTACT_FORCE = 20.0  # N: vertical foot force above which a foot is in contact
 ACTION_CLIP = 10.0  # raw action range accepted (the action spec bounds)
@@ -129,20 +129,6 @@ class _ControlStep:
             "tau_mcn": _finite(self.kept_tau),
             "unstable": unstable,
         }
-
-
-class StandingReference:
-    """The ``ReferenceGait`` interface for ``task=stand``: the quiet-standing pose
-    (:mod:`exoplore.sim.standing`) at every phase."""
-
-    def __init__(self, pose: np.ndarray) -> None:
-        self._pose = np.asarray(pose, dtype=float)
-
-    def pose(self, phase: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(self._pose, (*np.atleast_1d(phase).shape, self._pose.size)).copy()
-
-    def velocity(self, phase: np.ndarray, phase_rate) -> np.ndarray:
-        return np.zeros((*np.atleast_1d(phase).shape, self._pose.size))
 
 
 class GaitSimulation:

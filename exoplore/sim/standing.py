@@ -58,3 +58,17 @@ def quiet_standing_qpos(human: HumanModel, com_ahead_m: float = COM_AHEAD_OF_ANK
             f"allowed: at most {gap(MAX_LEAN_RAD) + com_ahead_m:.3f} m"
         )
     return lean_about_ankles(human, brentq(gap, 0.0, MAX_LEAN_RAD, xtol=1e-6))
+
+
+class StandingReference:
+    """The ``ReferenceGait`` interface for ``task=stand``: one pose (the quiet-standing pose of
+    :func:`quiet_standing_qpos`) at every phase, at rest."""
+
+    def __init__(self, pose: np.ndarray) -> None:
+        self._pose = np.asarray(pose, dtype=float)
+
+    def pose(self, phase: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self._pose, (*np.atleast_1d(phase).shape, self._pose.size)).copy()
+
+    def velocity(self, phase: np.ndarray, phase_rate) -> np.ndarray:
+        return np.zeros((*np.atleast_1d(phase).shape, self._pose.size))
