@@ -99,3 +99,18 @@ def check_fit(cfg: Mapping) -> FitConfig:
     fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
     build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
     return fit_cfg
+
+
+def fit_cot_surrogate(data: Any, cfg: Mapping, fit_cfg: FitConfig) -> Any:
+    """The MLP surrogate of ``data``'s CoT with the widths/activations of ``cfg["surrogate"]``
+    (optimize and study fit the same way)."""
+    from exoplore.optimize.surrogate import fit_surrogate
+
+    return fit_surrogate(
+        data.inputs(),
+        data.cot,
+        data.input_names,
+        hidden=cfg["surrogate"]["hidden"],
+        activations=cfg["surrogate"]["activations"],
+        config=fit_cfg,
+    )

@@ -24,7 +24,7 @@ from omegaconf import MISSING, DictConfig
 
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
-from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, settings_of
+from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
 from exoplore.config import ConfigError, check, check_seed
 from exoplore.optimize.speed import SPEED_PER_RATIO, stride_interval
 from exoplore.registry import build
@@ -230,16 +230,7 @@ def log_dataset(data: CoTDataset, path: Any) -> None:
 
 
 def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
-    from exoplore.optimize.surrogate import fit_surrogate
-
-    res = fit_surrogate(
-        data.inputs(),
-        data.cot,
-        data.input_names,
-        hidden=cfg["surrogate"]["hidden"],
-        activations=cfg["surrogate"]["activations"],
-        config=fit_cfg,
-    )
+    res = fit_cot_surrogate(data, cfg, fit_cfg)
     log.info(
         "surrogate (lambda_grad=%g): best epoch %d of %d, val loss %.4g, val RMSE %.4g, %.1f s",
         fit_cfg.lambda_grad,

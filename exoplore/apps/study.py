@@ -46,7 +46,7 @@ from omegaconf import MISSING
 
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
-from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, settings_of
+from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
 from exoplore.optimize.speed import stride_interval
 from exoplore.registry import build
 from exoplore.tables import write_rows
@@ -207,17 +207,9 @@ def study_one(
     from scipy.stats import linregress
 
     from exoplore.optimize.dataset import load_dataset, require_valid
-    from exoplore.optimize.surrogate import fit_surrogate
 
     data = require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
-    fit = fit_surrogate(
-        data.inputs(),
-        data.cot,
-        data.input_names,
-        hidden=cfg["surrogate"]["hidden"],
-        activations=cfg["surrogate"]["activations"],
-        config=fit_cfg,
-    )
+    fit = fit_cot_surrogate(data, cfg, fit_cfg)
     lo, hi = data.spec.bounds[SEVERITY]
     severities = np.linspace(lo, hi, int(cfg["n_severities"]))
     curve = optimal_gain_curve(fit.model, data, severities, speeds, cfg)
