@@ -1,6 +1,7 @@
-"""Roll an exported gait data generator out: ``python rollout.py generator=PATH [stride=.. cadence=..
-kappa=.. delay=..]`` or ``samples='[{stride: 1.0, cadence: 1.0}, ...]'``; ``video.enabled=true`` adds a
-video. Writes trajectories, measures.csv, figures and summary.json into the Hydra run directory
+"""Roll an exported gait data generator out: ``python rollout.py generator=PATH
+[stride_ratio=.. cadence_ratio=.. kappa=.. delay=..]`` or
+``samples='[{stride_ratio: 1.0, cadence_ratio: 1.0}, ...]'``; ``video.enabled=true`` adds a video.
+Writes trajectories, measures.csv, figures and summary.json into the Hydra run directory
 (see exoplore/apps/rollout.py). Inputs outside the generator's training ranges fail unless
 ``allow_extrapolation=true``; a bad input is one line ``error: ...`` (exoplore/apps/cli.py).
 """

@@ -43,7 +43,7 @@ def survival(gen, cfg, level: float, phases: np.ndarray, seconds: float) -> np.n
                     "only --levels 0 applies"
                 )
             env.sim.assist.level = float(level)
-        env.set_params(stride=1.0, cadence=1.0, phase0=phases, kappa=0.0, delay=0.0)
+        env.set_params(stride_ratio=1.0, cadence_ratio=1.0, phase0=phases, kappa=0.0, delay=0.0)
         policy = gen.policy_module()
         td = env.reset()
         up = np.full(len(phases), seconds)

@@ -56,8 +56,8 @@ def main() -> dict:
     n = len(cases)
     env = build_eval_env(gen, cfg, batch=n, horizon_s=args.seconds + 1.0, seed=0)
     env.set_params(
-        stride=np.array([c[1] for c in cases]),
-        cadence=np.array([c[2] for c in cases]),
+        stride_ratio=np.array([c[1] for c in cases]),
+        cadence_ratio=np.array([c[2] for c in cases]),
         phase0=np.array([c[3] for c in cases]),
         kappa=0.0,
         delay=0.0,
@@ -88,8 +88,8 @@ def main() -> dict:
         rows.append(
             {
                 "kind": kind,
-                "stride": s,
-                "cadence": c,
+                "stride_ratio": s,
+                "cadence_ratio": c,
                 "phase0": p,
                 "up_s": round(float(fell[i]), 2),
                 "walked": bool(alive[i]),

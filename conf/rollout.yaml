@@ -1,7 +1,7 @@
 # Primary config of `python rollout.py`: deterministic rollouts of an exported gait data generator.
 #   python rollout.py      # the shipped generator (models/healthy_noexo), its figures and a video
-#   python rollout.py generator=outputs/DATE/TIME/generator.pt stride=1.0 cadence=1.0 kappa=10 delay=0.2
-#   python rollout.py generator=... 'samples=[{stride: 0.9, cadence: 1.0}, {stride: 1.1, cadence: 1.1, kappa: 5}]'
+#   python rollout.py generator=outputs/DATE/TIME/generator.pt stride_ratio=1.0 cadence_ratio=1.0 kappa=10 delay=0.2
+#   python rollout.py generator=... 'samples=[{stride_ratio: 0.9, cadence_ratio: 1.0}, {stride_ratio: 1.1, cadence_ratio: 1.1, kappa: 5}]'
 # The training groups below describe the simulation; by default (config_from_generator) the ones
 # stored in the generator at training time are used instead, so the rollout matches training.
 defaults:
@@ -23,13 +23,13 @@ defaults:
 generator: models/healthy_noexo/generator.pt  # an exported generator (a training run's generator.pt)
 config_from_generator: true
 groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
-stride: 1.0                  # stride ratio (x 1.34 m); step length = 0.67 m x ratio
-cadence: 1.0                 # cadence ratio (x 1/1.1 s); step frequency = 1.82 steps/s x ratio
+stride_ratio: 1.0            # x 1.34 m stride; step length = 0.67 m x ratio
+cadence_ratio: 1.0           # x 1/1.1 s cycle; step frequency = 1.82 steps/s x ratio
 kappa: 0.0                   # exo gain (N m)
 delay: 0.0                   # exo delay (s)
 severity: null               # pathology severity; null = the pathology group's sampler
 allow_extrapolation: false   # inputs outside the generator's training ranges: a warning, not an error
-samples: null                # list of {stride, cadence, kappa, delay, severity}; overrides the above
+samples: null                # list of {stride_ratio, cadence_ratio, kappa, delay, severity}; overrides the above
 
 figures: true
 video:

@@ -34,8 +34,8 @@ seed: 42                     # design seed (impl: 42); also seeds the env
 bounds:
   stride_ratio: ${env.stride_ratio}    # x 1.34 m stride
   cadence_ratio: ${env.cadence_ratio}  # x 1/1.1 s cycle
-  kappa: ${exo.gain_nm}                # exo gain (N m)
-  delay: ${exo.delay_s}                # exo delay (s)
+  kappa: ${exo.kappa}                # exo gain (N m)
+  delay: ${exo.delay}                # exo delay (s)
 dataset_dir: null            # null: <run dir>/dataset; an existing dataset dir is resumed
 allow_extrapolation: false   # bounds beyond the generator's training ranges: a warning (also in the manifest)
 speed_column: commanded      # dataset 'speed': commanded (from the ratios, as the optimiser) | measured

@@ -24,7 +24,7 @@ else
 fi
 SAMPLES="samples=["
 for r in "${RATIOS[@]}"; do
-    SAMPLES+="{stride: $r, cadence: $r, kappa: 8.0, delay: 0.25},"
+    SAMPLES+="{stride_ratio: $r, cadence_ratio: $r, kappa: 8.0, delay: 0.25},"
 done
 SAMPLES="${SAMPLES%,}]"
 

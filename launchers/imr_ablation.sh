@@ -29,7 +29,7 @@ done
 
 multirun train train.py "experiment=$PRESET" "mcn.w_imr=$(join "${W_IMR[@]}")" "seed=$SEEDS" \
     'hydra.sweep.subdir=w_imr${mcn.w_imr}_seed${seed}'
-multirun rollout rollout.py "generator=$(join "${GENERATORS[@]}")" stride=1.0 cadence=1.0 kappa=0.0 delay=0.0 video.enabled=false \
+multirun rollout rollout.py "generator=$(join "${GENERATORS[@]}")" stride_ratio=1.0 cadence_ratio=1.0 kappa=0.0 delay=0.0 video.enabled=false \
     "${ROLLOUT[@]}"
 single report report.py "sweeps=[$(stage_dir train),$(stage_dir rollout)]" "label_by=[mcn.w_imr]"
 finish

@@ -41,14 +41,14 @@ if ((QUICK)); then
 fi
 GIF=(video.enabled=true video.format=gif video.max_seconds=5 video.fps=12 video.width=320
      video.height=240 video.distance=3.0)
-EXO_SAMPLES='samples=[{stride: 1.0, cadence: 1.0, kappa: 0, delay: 0}, {stride: 1.0, cadence: 1.0, kappa: 5, delay: 0.1}, {stride: 1.0, cadence: 1.0, kappa: 10, delay: 0.2}, {stride: 1.0, cadence: 1.0, kappa: 15, delay: 0.3}, {stride: 1.0, cadence: 1.0, kappa: 21, delay: 0.5}, {stride: 0.8, cadence: 0.9, kappa: 10, delay: 0.1}, {stride: 1.2, cadence: 1.1, kappa: 10, delay: 0.3}]'
+EXO_SAMPLES='samples=[{stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 0, delay: 0}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 5, delay: 0.1}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 10, delay: 0.2}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 15, delay: 0.3}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 21, delay: 0.5}, {stride_ratio: 0.8, cadence_ratio: 0.9, kappa: 10, delay: 0.1}, {stride_ratio: 1.2, cadence_ratio: 1.1, kappa: 10, delay: 0.3}]'
 
 single pws pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25
 single pws_paper pws.py "generator=$HEALTHY" "${GRID[@]}" env.num_envs=25
 single pws_fit pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25 method=quadratic \
     speed_from=measured
 # 1.25 m/s = 1.0 x 0.67 m x 1.03 x 1.82 steps/s (the human PWS)
-single validate rollout.py "generator=$HEALTHY" stride=1.0 cadence=1.03 "${JOULES[@]}" "${GIF[@]}"
+single validate rollout.py "generator=$HEALTHY" stride_ratio=1.0 cadence_ratio=1.03 "${JOULES[@]}" "${GIF[@]}"
 single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figures=false video.enabled=false
 single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \
     "dataset_dir=$(stage_dir sample)/dataset" "${SAMPLE[@]}"

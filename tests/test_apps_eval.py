@@ -45,7 +45,8 @@ def test_rollout_app_end_to_end(generator_path, tmp_path):
         [
             f"generator={generator_path}",
             *TINY,
-            "samples=[{stride: 1.0, cadence: 1.0, kappa: 5, delay: 0.1},{stride: 0.8, cadence: 1.2}]",
+            "samples=[{stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 5, delay: 0.1},"
+            "{stride_ratio: 0.8, cadence_ratio: 1.2}]",
             "video.enabled=true",
             "video.sample=1",
             "video.format=gif",
@@ -57,7 +58,7 @@ def test_rollout_app_end_to_end(generator_path, tmp_path):
     )
     assert run.returncode == 0, run.stderr[-3000:]
     trajs = [load_trajectory(tmp_path / "trajectories" / f"sample_{i}") for i in range(2)]
-    assert trajs[1].meta["env_params"]["cadence"] == pytest.approx(1.2)
+    assert trajs[1].meta["env_params"]["cadence_ratio"] == pytest.approx(1.2)
     assert trajs[0].meta["sample"]["kappa"] == 5 and trajs[0].meta["env_params"]["kappa"] == pytest.approx(5)
     rows = list(csv.DictReader((tmp_path / "measures.csv").open()))
     assert [r["status"] for r in rows] == ["fell", "fell"]  # untrained: both fall, both reported
@@ -78,7 +79,7 @@ def test_pws_app_reports_a_generator_without_valid_rollouts(generator_path, tmp_
     )
     assert run.returncode != 0 and "none of the 4 grid rollouts is valid (4 fell" in run.stderr
     rows = list(csv.DictReader((tmp_path / "pws_points.csv").open()))
-    assert [(float(r["stride"]), float(r["cadence"])) for r in rows] == [
+    assert [(float(r["stride_ratio"]), float(r["cadence_ratio"])) for r in rows] == [
         (0.8, 0.9),
         (0.8, 1.1),
         (1.0, 0.9),

@@ -63,7 +63,7 @@ CASES = [
     ("train", ["seed=-1"], "seed=-1", 1),
     ("train", ["resume=/nonexistent"], "resume='/nonexistent'", 1),
     ("train", ["resume={empty}"], "resume='{empty}'", 1),
-    ("train", ["exo.delay_s=[0,0.9]"], "exo.delay_s", 1),
+    ("train", ["exo.delay=[0,0.9]"], "exo.delay", 1),
     ("train", ["iterations=0"], "iterations=0", 1),
     ("train", ["hydra.run.dir={file}/run"], "hydra.run.dir", 1),
     ("train", ["--bogus-flag"], "--bogus-flag", 2),
@@ -82,13 +82,17 @@ CASES = [
     ("rollout", [G, "kappa=5000"], "kappa=5000", 1),
     ("rollout", [G, "kappa=30"], "kappa=30", 1),
     ("rollout", [G, "delay=0.9"], "delay=0.9", 1),
-    ("rollout", [G, "stride=5"], "stride=5", 1),
-    ("rollout", [G, "cadence=0.5"], "cadence=0.5", 1),
+    ("rollout", [G, "stride_ratio=5"], "stride_ratio=5", 1),
+    ("rollout", [G, "cadence_ratio=0.5"], "cadence_ratio=0.5", 1),
     ("rollout", [G, "severity=0.5"], "severity=0.5", 1),
-    ("rollout", [G, "samples=[{stride: 1.0}]"], "cadence", 1),
+    ("rollout", [G, "samples=[{stride_ratio: 1.0}]"], "cadence_ratio", 1),
     (
         "rollout",
-        [G, "samples=[{stride: 1.0, cadence: 1.0}, {stride: 1.0, cadence: 1.0, kappa: 50}]"],
+        [
+            G,
+            "samples=[{stride_ratio: 1.0, cadence_ratio: 1.0},"
+            " {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 50}]",
+        ],
         "samples[1].kappa=50",
         1,
     ),
@@ -372,7 +376,7 @@ def test_allowed_extrapolation_is_a_warning_in_the_manifest(files, tmp_path):
     plan = check_sampling(cfg, tmp_path)
     assert plan.spec.warnings == [
         "bounds.kappa=[0.0, 30.0] is outside the generator's training range "
-        "[0, 21] N m (its exo.gain_nm): extrapolating (allow_extrapolation=true)"
+        "[0, 21] N m (its exo.kappa): extrapolating (allow_extrapolation=true)"
     ]
     CoTShardWriter(plan.dataset_dir, plan.spec)
     assert read_manifest(plan.dataset_dir).warnings == plan.spec.warnings
@@ -383,8 +387,8 @@ def test_allowed_extrapolation_of_a_rollout_is_a_warning(files):
     from exoplore.apps.rollout import check_rollout
 
     gen = f"generator={files['gen']}"
-    cfg = _compose("rollout", [gen, "kappa=30", "cadence=0.6", "allow_extrapolation=true"])
+    cfg = _compose("rollout", [gen, "kappa=30", "cadence_ratio=0.6", "allow_extrapolation=true"])
     warnings = check_rollout(cfg).warnings[files["gen"]]
-    assert [w.split(" is outside")[0] for w in warnings] == ["cadence=0.6", "kappa=30.0"]
+    assert [w.split(" is outside")[0] for w in warnings] == ["cadence_ratio=0.6", "kappa=30.0"]
     with pytest.raises(ConfigError, match="kappa=500.0 is not allowed; allowed: values in \\[0, 100\\] N m"):
         check_rollout(_compose("rollout", [gen, "kappa=500", "allow_extrapolation=true"]))

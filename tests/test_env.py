@@ -43,7 +43,7 @@ def test_check_env_specs(n, exo, pathology):
     assert int(env.upper_body_action_mask.sum()) == 12 and env.upper_body_action_mask[-1]
     td = env.reset()
     if exo == "none":
-        assert torch.all(td["info", "exo_gain"] == 0)
+        assert torch.all(td["info", "kappa"] == 0)
     if pathology == "crouch":
         sev = td["info", "severity"]
         assert torch.all((sev >= 0.55) & (sev <= 1.0))
@@ -96,18 +96,20 @@ def test_partial_reset_keeps_other_sims(env4):
 
 
 def test_param_sampler_ranges_and_spread():
-    ranges = ParamRanges(stride=(0.2, 1.4), cadence=(0.7, 1.4), kappa=(0.0, 21.0), delay=(0.0, 0.5))
+    ranges = ParamRanges(
+        stride_ratio=(0.2, 1.4), cadence_ratio=(0.7, 1.4), kappa=(0.0, 21.0), delay=(0.0, 0.5)
+    )
     ps = ParamSampler(4000, ranges, seed=0)
     ids = np.arange(4000)
     ps.set_spread(0.0)
     p = ps.sample(ids)
-    np.testing.assert_allclose(p["stride"], 0.8)
-    np.testing.assert_allclose(p["cadence"], 1.05)
+    np.testing.assert_allclose(p["stride_ratio"], 0.8)
+    np.testing.assert_allclose(p["cadence_ratio"], 1.05)
     ps.set_spread(1.0)
     p = ps.sample(ids)
     for key, (lo, hi) in (
-        ("stride", ranges.stride),
-        ("cadence", ranges.cadence),
+        ("stride_ratio", ranges.stride_ratio),
+        ("cadence_ratio", ranges.cadence_ratio),
         ("kappa", ranges.kappa),
         ("delay", ranges.delay),
     ):
@@ -116,16 +118,16 @@ def test_param_sampler_ranges_and_spread():
         assert abs(p[key].std() - (hi - lo) / np.sqrt(12)) < 0.03 * (hi - lo)  # uniform
     ps.set_spread(0.5)
     p = ps.sample(ids)
-    assert p["stride"].min() >= 0.5 and p["stride"].max() <= 1.1
+    assert p["stride_ratio"].min() >= 0.5 and p["stride_ratio"].max() <= 1.1
     with pytest.raises(ValueError, match="spread"):
         ps.set_spread(1.5)
 
 
 def test_set_params_and_phase_advance(env4):
-    env4.set_params(stride=0.9, cadence=1.2, kappa=8.0, delay=0.25, phase0=0.1)
+    env4.set_params(stride_ratio=0.9, cadence_ratio=1.2, kappa=8.0, delay=0.25, phase0=0.1)
     td = env4.reset()
     info = td["info"]
-    for key, value in (("stride_ratio", 0.9), ("cadence_ratio", 1.2), ("exo_gain", 8.0), ("exo_delay", 0.25)):
+    for key, value in (("stride_ratio", 0.9), ("cadence_ratio", 1.2), ("kappa", 8.0), ("delay", 0.25)):
         torch.testing.assert_close(info[key], torch.full((4,), value))
     np.testing.assert_allclose(env4.sim.exo.kappa, 8.0)
     # zero action: the phase advances at the cadence's rate

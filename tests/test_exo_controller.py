@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy.special import j1
 
-from exoplore.sim.exo_controller import DelayedOutputFeedback, kappa_nm_from_unit, unit_from_kappa_nm
+from exoplore.sim.exo_controller import DelayedOutputFeedback, kappa_from_unit_gain, unit_gain_from_kappa
 from exoplore.sim.reference_gait import ReferenceGait
 
 SIM_HZ, EXO_HZ, ALPHA = 500, 100, 0.05
@@ -35,7 +35,7 @@ def antiphase(t, amp, omega, offset=0.0):
 
 def make(n, kappa, delay, signal="sin_r_minus_sin_l", angles0=None):
     ctrl = DelayedOutputFeedback(n, sim_hz=SIM_HZ, exo_hz=EXO_HZ, alpha=ALPHA, signal=signal)
-    ctrl.reset(np.arange(n), np.zeros((n, 2)) if angles0 is None else angles0, kappa=kappa, delay_s=delay)
+    ctrl.reset(np.arange(n), np.zeros((n, 2)) if angles0 is None else angles0, kappa=kappa, delay=delay)
     return ctrl
 
 
@@ -177,10 +177,10 @@ def test_right_swing_is_flexion_assisted_on_the_reference_gait():
 
 
 def test_gain_unit_conversion_and_errors():
-    assert kappa_nm_from_unit(0.7) == pytest.approx(21.0)
-    assert unit_from_kappa_nm(8.0) == pytest.approx(8.0 / 30.0)
+    assert kappa_from_unit_gain(0.7) == pytest.approx(21.0)
+    assert unit_gain_from_kappa(8.0) == pytest.approx(8.0 / 30.0)
     ctrl = DelayedOutputFeedback(2)
-    with pytest.raises(ValueError, match="delay_s"):
+    with pytest.raises(ValueError, match="delay"):
         ctrl.set_params([0], 5.0, 0.6)
     with pytest.raises(ValueError, match="unknown exo signal"):
         DelayedOutputFeedback(2, signal="cos")

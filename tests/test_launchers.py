@@ -174,7 +174,7 @@ def test_hei_ablation_rollouts_read_the_trained_generators():
         {"s": OmegaConf.to_container(compose_job("rollout.py", expand(rollout)[0]).samples)}
     )
     assert {float(s.kappa) for s in samples.s} == {8.0} and {float(s.delay) for s in samples.s} == {0.25}
-    speeds = sorted(1.34 / 1.1 * s.stride * s.cadence for s in samples.s)  # REFERENCE sec. 3
+    speeds = sorted(1.34 / 1.1 * s.stride_ratio * s.cadence_ratio for s in samples.s)  # REFERENCE sec. 3
     assert speeds[0] == pytest.approx(0.75, abs=0.005) and speeds[-1] == pytest.approx(1.5, abs=0.005)
     assert overrides_of(report)["label_by"] == "[reward]"
 
@@ -350,7 +350,7 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     assert list(pws.groups_from_app) == ["mee"] and pws.mee.name == "umberger2010"
     assert "groups_from_app=[mee]" not in stages["pws_paper"]  # the generator's own (paper) MEE
     validate = compose_job("rollout.py", stages["validate"][2:])
-    assert 0.67 * validate.stride * 1.82 * validate.cadence == pytest.approx(1.25, abs=0.01)
+    assert 0.67 * validate.stride_ratio * 1.82 * validate.cadence_ratio == pytest.approx(1.25, abs=0.01)
     assert validate.video.enabled and validate.video.format == "gif"
     sample, optimize = overrides_of(stages["sample"]), overrides_of(stages["optimize"])
     free = overrides_of(stages["optimize_free"])

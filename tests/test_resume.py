@@ -17,11 +17,20 @@ from pathlib import Path
 
 import pytest
 import torch
+from omegaconf import OmegaConf
 from tensordict import TensorDict
 
 from exoplore.config import ConfigError
 from exoplore.learn.checkpoint import list_checkpoints
-from exoplore.learn.resume import RESUME_SAFE_KEYS, config_differences, is_safe
+from exoplore.learn.resume import (
+    RESUME_SAFE_KEYS,
+    ResumePoint,
+    as_dict,
+    check_compatible,
+    config_differences,
+    is_safe,
+    stored_config,
+)
 from exoplore.learn.trainer import Trainer, run, unstable_resets
 from exoplore.tracking import WANDB_DIR, WANDB_ID_FILE, Tracker, kept_rows, truncate_scalar_logs
 from tests.envs_stub import make_stub_env
@@ -115,6 +124,20 @@ def test_config_differences_and_the_safe_list():
     assert is_safe("assist.off_below") and is_safe("assist.min_terms.gait/vel")
     assert not is_safe("assist.kp_vertical") and not is_safe("assist.name")
     assert not any(k in RESUME_SAFE_KEYS for k in ("seed", "ppo.hidden", "mcn.hidden", "exo", "env.sim_hz"))
+
+
+def test_a_checkpoint_stored_under_the_old_exo_key_names_resumes(compose):
+    # checkpoints written before the rename store exo.gain_nm / exo.delay_s (and hei's fixed
+    # 30 N m scale): the same config under today's names is not a difference
+    cfg = compose(["exo=gems", "reward=hei"])
+    old = OmegaConf.to_yaml(cfg).replace("  kappa:", "  gain_nm:").replace("  delay:", "  delay_s:")
+    old = old.replace("      z_scale: 5.0\n", "      z_scale: 5.0\n      gain_scale_nm: 30.0\n")
+    assert "gain_nm:" in old and "delay_s:" in old and "gain_scale_nm" in old
+    point = ResumePoint({"config": old}, 3, Path("old.pt"))
+    assert config_differences(stored_config(point.state), as_dict(cfg)) == []
+    check_compatible(point, cfg)
+    with pytest.raises(ConfigError, match=r"differing keys: exo.kappa"):
+        check_compatible(point, compose(["exo=gems", "reward=hei", "exo.kappa=[0,10]"]))
 
 
 # ------------------------------------------------------------------------------ invalid / fresh

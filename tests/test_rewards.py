@@ -237,7 +237,7 @@ HEI_TD = dict(
         [-0.5, 0.0],
         [-5.0, 5.0],
     ],
-    exo_gain=[15.0, 15.0, 6.0, 0.0, 1e-9, 21.0, 30.0, 0.0],
+    kappa=[15.0, 15.0, 6.0, 0.0, 1e-9, 21.0, 30.0, 0.0],
 )
 ON = [True, True, True, False, False, True, True, False]
 
@@ -268,11 +268,10 @@ def test_hei_multiplicative_and_additive():
     close(R.HEIReward(form="additive")(td), add)
     for r in (R.HEIReward()(td), R.HEIReward(form="additive")(td)):
         assert torch.isfinite(r).all() and (r >= 0).all() and (r <= 1).all()
-    # z_scale and the gain scale enter as z_scale * kappa / gain_scale_nm
+    # z_scale enters as z_scale * kappa / 30 N m
     close(R.HEIReward(z_scale=10.0)(td)[0:1], [(EXP(-2 / 5) + 1) / 2])
-    close(R.HEIReward(gain_scale_nm=15.0)(td)[0:1], [(EXP(-2 / 5) + 1) / 2])
     # the paper's unbounded 1 + (1/kappa) sum min(0, P) would be -1e6 here; both forms stay in [0, 1]
-    huge = make_td(exo_power=[[-1e30, -1e30]], exo_gain=[1.0])
+    huge = make_td(exo_power=[[-1e30, -1e30]], kappa=[1.0])
     close(R.HEIReward()(huge), [0.0])
     close(R.HEIReward(form="additive")(huge), [0.0])
 
@@ -317,7 +316,7 @@ HAND = dict(
     arm_q_ref=[[0.1, -0.1], [0.1, 0.1], [0.0, 0.0]],
     mee_rate=[2.0, 6.0, 10.0],
     exo_power=[[1.0, 2.0], [-2.0, 3.0], [-4.0, -1.0]],
-    exo_gain=[15.0, 15.0, 0.0],
+    kappa=[15.0, 15.0, 0.0],
     foot_pos=[[0.0] * 3] * 3,
     foot_target=[[0.0] * 3] * 3,
 )
@@ -400,7 +399,7 @@ def extreme_step(n: int, seed: int) -> TensorDict:
     gain[::4] = 0.0
     mee[:2] = torch.tensor([0.0, 1e6])
     power[:4] = torch.tensor([[-1e6, -1e6], [1e6, -1e6], [0.0, 0.0], [-1e6, 0.0]])
-    td["info", "mee_rate"], td["info", "exo_power"], td["info", "exo_gain"] = mee, power, gain
+    td["info", "mee_rate"], td["info", "exo_power"], td["info", "kappa"] = mee, power, gain
     return td
 
 
@@ -437,7 +436,6 @@ def test_reward_options_share_base_through_hydra_defaults(compose):
         "weight": 0.1,
         "form": "multiplicative",
         "z_scale": 5.0,
-        "gain_scale_nm": 30.0,
     }
     assert assist["terms"]["hei"]["name"] == "assist" and assist["terms"]["hei"]["form"] == "exponential"
     assert none["terms"]["hei"] == {"name": "none", "weight": 0.0}
@@ -524,7 +522,7 @@ def test_composer_product_and_plugins():
         ({"terms": {"g": {"name": "arm", "k_arm": -10.0}}}, r"reward.arm.k_arm=-10.0 is not allowed"),
         ({"terms": {"g": {"name": "energy", "k_energy": -0.2}}}, r"k_energy=-0.2.*allowed: >= 0"),
         ({"terms": {"g": {"name": "hei", "z_scale": -5.0}}}, r"reward.hei.z_scale=-5.0 is not allowed"),
-        ({"terms": {"g": {"name": "assist", "gain_scale_nm": 0.0}}}, r"reward.assist.gain_scale_nm=0.0"),
+        ({"terms": {"g": {"name": "assist", "kappa_eps": 0.0}}}, r"reward.assist.kappa_eps=0.0"),
         (
             {"terms": {"g": {"name": "hei", "form": "mult"}}},
             r"reward.hei.form='mult' is not allowed; allowed: multiplicative, additive",
@@ -552,16 +550,16 @@ def test_config_errors_name_the_problem(cfg, message):
 def test_key_contract_check():
     td = keys.synthetic_step(4)
     keys.check_step_td(td)
-    del td["info", "exo_gain"]
+    del td["info", "kappa"]
     td["info", "mee_rate"] = torch.zeros(4, 2)
     td["info", "head_angle"] = torch.zeros(4, dtype=torch.float64)
     with pytest.raises(
         KeyError,
         match=r"head_angle'\): dtype torch.float64, expected torch.float32.*"
-        r"mee_rate'\): shape \[4, 2\], expected \[N\].*exo_gain'\): missing",
+        r"mee_rate'\): shape \[4, 2\], expected \[N\].*kappa'\): missing",
     ):
         keys.check_step_td(td)
     with pytest.raises(KeyError, match=r"\('info', 'nope'\): not a documented key"):
         keys.check_step_td(td, [("info", "nope")])
-    with pytest.raises(KeyError, match="exo_gain.*contract: exoplore/rewards/keys.py"):
+    with pytest.raises(KeyError, match="kappa.*contract: exoplore/rewards/keys.py"):
         R.HEIReward()(td)

@@ -102,7 +102,7 @@ def test_assist_holds_the_pelvis_in_the_env(compose):
             else ["experiment=smoke", "exo=none", "env.physics_threads=1", "env.actuation=torque"]
         )
         env = make_training_env(cfg, num_envs=2, seed=0)
-        env.set_params(phase0=0.0, stride=1.0, cadence=1.0)
+        env.set_params(phase0=0.0, stride_ratio=1.0, cadence_ratio=1.0)
         td = env.reset()
         start = td["info", "pelvis_pos"].clone()
         for _ in range(40):

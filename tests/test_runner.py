@@ -40,9 +40,9 @@ def setup(tmp_path_factory):
 
 
 SAMPLES = [
-    dict(stride=1.0, cadence=1.0, kappa=5.0, delay=0.1),
-    dict(stride=0.8, cadence=1.2, kappa=0.0, delay=0.0),
-    dict(stride=1.2, cadence=0.9, kappa=12.0, delay=0.3),
+    dict(stride_ratio=1.0, cadence_ratio=1.0, kappa=5.0, delay=0.1),
+    dict(stride_ratio=0.8, cadence_ratio=1.2, kappa=0.0, delay=0.0),
+    dict(stride_ratio=1.2, cadence_ratio=0.9, kappa=12.0, delay=0.3),
 ]
 
 
@@ -69,7 +69,7 @@ def test_shapes_params_and_falls(setup, result):
         assert traj.exo_moment.shape == traj.exo_power.shape == (t_len, 2)
         assert traj.right_contact.shape == (t_len,)
         # the parameters the env reported at reset are the sample's
-        for key in ("stride", "cadence", "kappa", "delay"):
+        for key in ("stride_ratio", "cadence_ratio", "kappa", "delay"):
             assert traj.meta["env_params"][key] == pytest.approx(sample[key], abs=1e-6), (i, key)
         assert traj.meta["sample_index"] == i
         # an untrained generator falls within the 1.5 s: reported, never a valid measure
@@ -89,7 +89,7 @@ def test_matches_a_manual_env_loop(setup):
     res = rollout(gen, cfg, [SAMPLES[0]], options=OPTS, duration_s=0.2, progress=False)
     traj = res.trajectories[0]
     env = make_env(train_config(cfg), mcn=gen.mcn, num_envs=1)
-    env.set_params(stride=1.0, cadence=1.0, kappa=5.0, delay=0.1, phase0=0.0)
+    env.set_params(stride_ratio=1.0, cadence_ratio=1.0, kappa=5.0, delay=0.1, phase0=0.0)
     td = env.reset()
     x, rate = [float(td["info", "pelvis_pos"][0, 0])], []
     for _ in range(10):
@@ -121,14 +121,19 @@ def test_deterministic_and_batch_independent(setup, result):
 def test_durations_and_sample_checks():
     d = RolloutOptions().durations([1.0, 0.5])
     np.testing.assert_allclose(d, [3.0 + 17 * 1.1, 3.0 + 17 * 2.2])
-    cols = normalize_samples([{"stride": 1.0, "cadence": 0.9}])
+    cols = normalize_samples([{"stride_ratio": 1.0, "cadence_ratio": 0.9}])
     assert cols["kappa"][0] == 0.0 and cols["delay"][0] == 0.0 and np.isnan(cols["severity"][0])
     np.testing.assert_array_equal(normalize_samples(np.array([[1.0, 1.1, 3.0]]))["kappa"], [3.0])
-    with pytest.raises(ValueError, match="lacks 'cadence'"):
-        normalize_samples([{"stride": 1.0}])
+    with pytest.raises(ValueError, match="lacks 'cadence_ratio'"):
+        normalize_samples([{"stride_ratio": 1.0}])
     with pytest.raises(ValueError, match="kappa=-1.0 is not allowed"):
-        normalize_samples([{"stride": 1.0, "cadence": 1.0, "kappa": -1.0}])
+        normalize_samples([{"stride_ratio": 1.0, "cadence_ratio": 1.0, "kappa": -1.0}])
     with pytest.raises(ValueError, match="unknown keys"):
-        normalize_samples([{"stride": 1.0, "cadence": 1.0, "speed": 1.0}])
+        normalize_samples([{"stride_ratio": 1.0, "cadence_ratio": 1.0, "speed": 1.0}])
     with pytest.raises(ValueError, match="every sample or for none"):
-        normalize_samples([{"stride": 1.0, "cadence": 1.0, "severity": 0.5}, {"stride": 1.0, "cadence": 1.0}])
+        normalize_samples(
+            [
+                {"stride_ratio": 1.0, "cadence_ratio": 1.0, "severity": 0.5},
+                {"stride_ratio": 1.0, "cadence_ratio": 1.0},
+            ]
+        )

@@ -131,7 +131,7 @@ def test_interrupted_in_process_run_resumes_with_the_real_rollout(generator_path
 def fake_rollout(generator, cfg, samples, options=None, env=None, progress=False):
     """Stand-in for the runner: CoT = 2 + stride + kappa/21 for kappa <= 14 Nm, higher gains fall,
     slow gaits (stride < 0.4) have too few cycles -- values a test can predict per sample."""
-    s, c, k = (np.asarray(samples[key]) for key in ("stride", "cadence", "kappa"))
+    s, c, k = (np.asarray(samples[key]) for key in ("stride_ratio", "cadence_ratio", "kappa"))
     measures, trajs = [], []
     for si, ci, ki in zip(s, c, k, strict=True):
         fell, few = ki > 14.0, si < 0.4 and ki <= 14.0

@@ -46,7 +46,7 @@ def test_model_card_states_the_export_it_describes():
 def test_exo_generator_is_the_fine_tuned_walker_and_matches_its_card():
     gen = load_generator(GEMS / "generator.pt")
     cfg = OmegaConf.create(gen.meta["config"])
-    assert cfg.exo.enabled and cfg.assist.name == "none" and list(cfg.exo.gain_nm) == [0.0, 21.0]
+    assert cfg.exo.enabled and cfg.assist.name == "none" and list(cfg.exo.kappa) == [0.0, 21.0]
     assert gen.obs_dim == 409 and gen.act_dim == 26
     source = gen.meta["init_from"]  # the healthy walker's checkpoint it started from
     numbers = card_numbers(GEMS)

@@ -1,5 +1,5 @@
-"""GaitSimulation's construction-time choices: the index tables, connect() and its muscle-state
-readers, the actuation path."""
+"""GaitSimulation's construction-time choices: the index tables, the models and their
+muscle-state readers, the actuation path."""
 
 from __future__ import annotations
 
@@ -47,14 +47,17 @@ def test_index_tables(env2):
         sim.leg_dofs = np.arange(3)  # read-only: the tables live in sim.idx
 
 
-def test_connect_resolves_the_muscle_state_readers(env2):
+def test_the_models_given_at_construction_resolve_the_muscle_state_readers(env2):
     sim = env2.sim
+    # the sim calls the env's own modules (trained in place by the trainer), wrapped at construction
+    assert sim.activation_fn.mcn is env2.mcn and sim.mee_fn.model is env2.mee_model
+    assert sim.mee_keys == tuple(env2.mee_model.in_keys)
     mcn, mee, keys = sim.activation_fn, sim.mee_fn, sim.mee_keys
     try:
         with pytest.raises(KeyError, match="muscle state 'glycogen'"):
-            sim.connect(mcn, mee, ("activation", "glycogen"))
-        sim.connect(mcn, None, ("glycogen",))  # no metabolic model: the keys are never read
-        sim.connect(mcn, mee, STATE_KEYS)
+            sim._set_models(mcn, mee, ("activation", "glycogen"))
+        sim._set_models(mcn, None, ("glycogen",))  # no metabolic model: the keys are never read
+        sim._set_models(mcn, mee, STATE_KEYS)
         rng = np.random.default_rng(0)
         a, gain, bias = (rng.random((2, len(sim.muscles))) for _ in range(3))
         state = sim._muscle_state(a, gain, bias)
@@ -66,7 +69,7 @@ def test_connect_resolves_the_muscle_state_readers(env2):
         np.testing.assert_array_equal(state["fiber_length"], b.actuator_length[:, sim.muscles] - sim.lt)
         np.testing.assert_array_equal(state["fiber_velocity"], b.actuator_velocity[:, sim.muscles])
     finally:
-        sim.connect(mcn, mee, keys)
+        sim._set_models(mcn, mee, keys)
     assert sim.mee_keys == keys
 
 

@@ -9,4 +9,3 @@ terms:
     weight: 0.1
     form: exponential    # mean over sides of 0.5 exp(max(0, P_k) / (5 k))
     z_scale: 5.0
-    gain_scale_nm: 30.0

@@ -9,4 +9,3 @@ terms:
     weight: 0.1
     form: multiplicative # mean over sides of exp(min(0, P_k) / (5 k)), k = kappa / 30 Nm
     z_scale: 5.0
-    gain_scale_nm: 30.0

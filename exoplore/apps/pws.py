@@ -130,8 +130,8 @@ def pws_samples(cfg: DictConfig) -> list[dict]:
     cadences = grid_axis(cfg.grid.cadence_ratio, "cadence_ratio")
     return [
         {
-            "stride": float(s),
-            "cadence": float(c),
+            "stride_ratio": float(s),
+            "cadence_ratio": float(c),
             "kappa": float(cfg.kappa),
             "delay": float(cfg.delay),
             "severity": cfg.severity,
@@ -144,8 +144,8 @@ def pws_samples(cfg: DictConfig) -> list[dict]:
 def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
     """The (input, key, value) triples of the evalPWS grid and its exo setting."""
     axes = [
-        (name, f"grid.{key}", float(v))
-        for name, key in (("stride", "stride_ratio"), ("cadence", "cadence_ratio"))
+        (key, f"grid.{key}", float(v))
+        for key in ("stride_ratio", "cadence_ratio")
         for v in grid_axis(cfg.grid[key], key)
     ]
     exo = [(k, k, cfg[k]) for k in ("kappa", "delay", "severity")]

@@ -83,13 +83,13 @@ class RolloutAppConfig(GeneratorSimConfig):
     """Root of ``conf/rollout.yaml``: roll a generator out on one or several gait samples."""
 
     generator: str = MISSING  # path of an exported generator (a training run's generator.pt)
-    stride: float = 1.0  # stride ratio (x 1.34 m)
-    cadence: float = 1.0  # cadence ratio (x 1/1.1 s)
+    stride_ratio: float = 1.0  # x 1.34 m stride
+    cadence_ratio: float = 1.0  # x 1/1.1 s cycle
     kappa: float = 0.0  # exo gain (N m)
     delay: float = 0.0  # exo delay (s)
     severity: float | None = None  # pathology severity; null = the pathology group's sampler
     allow_extrapolation: bool = False  # inputs outside the generator's training ranges: warn, not fail
-    samples: Any = None  # list of {stride, cadence, kappa, delay, severity}; overrides the above
+    samples: Any = None  # list of {stride_ratio, cadence_ratio, kappa, delay, severity}; overrides the above
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
     figures: bool = True
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -100,7 +100,7 @@ class RolloutAppConfig(GeneratorSimConfig):
             self.samples is None or (isinstance(self.samples, list) and len(self.samples) > 0),
             "samples",
             self.samples,
-            "null or a non-empty list of {stride, cadence, kappa, delay, severity}",
+            "null or a non-empty list of {stride_ratio, cadence_ratio, kappa, delay, severity}",
         )
 
 
@@ -109,8 +109,8 @@ def _samples(cfg: DictConfig) -> list[dict]:
         return [dict(s) for s in OmegaConf.to_container(cfg.samples, resolve=True)]
     return [
         {
-            "stride": cfg.stride,
-            "cadence": cfg.cadence,
+            "stride_ratio": cfg.stride_ratio,
+            "cadence_ratio": cfg.cadence_ratio,
             "kappa": cfg.kappa,
             "delay": cfg.delay,
             "severity": cfg.severity,

@@ -63,18 +63,11 @@ from exoplore.optimize.dataset import (
     write_status,
 )
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, SAMPLING_METHODS, Box
+from exoplore.rollout.runner import SAMPLE_KEYS  # the dataset's input names are the runner's
 
 log = logging.getLogger(__name__)
 
 SEVERITY = "severity"
-# dataset input name -> rollout sample key (exoplore.rollout.runner.SAMPLE_KEYS)
-ROLLOUT_KEYS = {
-    "stride_ratio": "stride",
-    "cadence_ratio": "cadence",
-    "kappa": "kappa",
-    "delay": "delay",
-    SEVERITY: "severity",
-}
 REQUIRED_INPUTS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
 SAMPLER_META = "sampler.json"
 SUMMARY = "summary.json"
@@ -126,7 +119,7 @@ def check_bounds(bounds: Mapping[str, Any]) -> Box:
     except ValueError as err:
         raise ConfigError(str(err)) from None
     missing = [k for k in REQUIRED_INPUTS if k not in box.names]
-    unknown = [k for k in box.names if k not in ROLLOUT_KEYS]
+    unknown = [k for k in box.names if k not in SAMPLE_KEYS]
     check(
         not missing and not unknown,
         "bounds",
@@ -175,11 +168,6 @@ def design_bounds(bounds: Mapping[str, Any], pathology: Any) -> dict[str, list[f
         out[SEVERITY] = [low, high]
     check_bounds(out)
     return out
-
-
-def rollout_samples(inputs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Design columns (dataset names) -> rollout sample columns (runner names)."""
-    return {ROLLOUT_KEYS[name]: np.asarray(values, dtype=float) for name, values in inputs.items()}
 
 
 def failure_reason(measure, trajectory) -> str:
@@ -276,7 +264,7 @@ class SamplingPlan:
 
 def box_inputs(bounds: Mapping[str, Any]) -> list[tuple[str, str, Any]]:
     """The design box as (rollout input, key, [low, high]) triples for exoplore/rollout/ranges.py."""
-    return [(ROLLOUT_KEYS[name], f"bounds.{name}", list(pair)) for name, pair in bounds.items()]
+    return [(name, f"bounds.{name}", list(pair)) for name, pair in bounds.items()]
 
 
 def validate_sample(cfg: DictConfig) -> Any:
@@ -403,9 +391,7 @@ def simulate(
         for lo in range(0, todo.size, env.num_envs):
             index = todo[lo : lo + env.num_envs]
             inputs = writer.inputs(index)
-            result = rollout_fn(
-                generator, sim, rollout_samples(inputs), options=options, env=env, progress=False
-            )
+            result = rollout_fn(generator, sim, inputs, options=options, env=env, progress=False)
             cols, status = batch_columns(inputs, result, str(cfg.speed_column))
             write_status(dataset_dir, index, status)  # before the shard: a status never outlives it
             writer.write(index, cols)

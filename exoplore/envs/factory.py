@@ -22,10 +22,12 @@ import exoplore.rewards  # noqa: F401  (registers the reward terms)
 from exoplore.config import Phase0SamplerConfig, TrainConfig, resolve_threads
 from exoplore.envs.gait_env import PHASE0_SEED_OFFSET, GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
+from exoplore.envs.torch_models import MCNActivations, MetabolicRate
 from exoplore.pathology.sampler import SeveritySampler
 from exoplore.rewards.compose import RewardComposer
 from exoplore.sim.balance import make_balance
 from exoplore.sim.model import build_model
+from exoplore.sim.muscles import MuscleAffineMap
 from exoplore.sim.physics import DEFAULT_FIELDS, BatchBackend
 from exoplore.sim.root_assist import make_root_assist
 from exoplore.sim.stable_pd import DEFAULT_KP
@@ -70,49 +72,25 @@ def make_env(
             "make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "
             "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)"
         )
-    env_cfg, exo_cfg = cfg.env, cfg.exo
+    env_cfg = cfg.env
     model_cfg = cfg.model if cfg.model.kp else dataclasses.replace(cfg.model, kp=dict(DEFAULT_KP))
     seed = int(cfg.seed) if seed is None else int(seed)
     n = env_cfg.num_envs if num_envs is None else int(num_envs)
-
-    human = build_model(model_cfg, exo_cfg)
-    backend = BatchBackend(
-        human.model, n, resolve_threads(env_cfg.physics_threads), fields=(*DEFAULT_FIELDS, "qfrc_constraint")
-    )
-    pathology = pathology_pkg.make_pathology(cfg.pathology or "healthy", seed=seed)
     if cfg.reward is None:
         raise ValueError("cfg.reward is missing; compose conf/train.yaml (reward group) or set a reward dict")
     composer = RewardComposer.from_config(cfg.reward)
-    muscles = mee_pkg.MuscleTable.from_mujoco(human.model)
-    mee_model = mee_pkg.make_metabolic_model(cfg.mee or "alpha_beta", muscles)
 
-    ranges = ParamRanges(
-        stride=tuple(env_cfg.stride_ratio),
-        cadence=tuple(env_cfg.cadence_ratio),
-        kappa=tuple(exo_cfg.gain_nm) if exo_cfg.enabled else (0.0, 0.0),
-        delay=tuple(exo_cfg.delay_s) if exo_cfg.enabled else (0.0, 0.0),
-    )
-    sim = GaitSimulation(
-        human,
-        backend,
-        sim_hz=env_cfg.sim_hz,
-        control_hz=env_cfg.control_hz,
-        action_scale=env_cfg.action_scale,
-        phase_scale=env_cfg.phase_scale,
-        ranges=ranges,
-        exo_cfg=exo_cfg,
-        pathology=pathology,
-        activation_fn=None,
-        assist=make_root_assist(cfg.assist, n),
-        actuation=env_cfg.actuation,
-        task=env_cfg.task,
-        balance=make_balance(cfg.balance),
-        phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
-        seed=seed,
-    )
+    human = build_model(model_cfg, cfg.exo)
+    muscle_map = MuscleAffineMap(human, rows=human.leg_rows)
     if not isinstance(mcn, torch.nn.Module):
-        mcn = mcn(torch.as_tensor(sim.related_rows, dtype=torch.long), len(sim.leg_dofs))
+        mcn = mcn(torch.as_tensor(muscle_map.related_rows, dtype=torch.long), len(human.leg_rows))
     mcn = mcn.to(device)
+    mee_model = mee_pkg.make_metabolic_model(
+        cfg.mee or "alpha_beta", mee_pkg.MuscleTable.from_mujoco(human.model)
+    )
+    sim = make_simulation(
+        cfg, human, n, seed, muscle_map, MCNActivations(mcn, device), MetabolicRate(mee_model)
+    )
     return GaitEnv(
         sim,
         mcn,
@@ -121,5 +99,53 @@ def make_env(
         horizon_s=env_cfg.horizon_s,
         fall_height=env_cfg.fall_height,
         device=device,
+        seed=seed,
+    )
+
+
+def param_ranges(cfg: TrainConfig) -> ParamRanges:
+    """The per-episode ranges: gait ratios from the env group, gain and delay from the exo group."""
+    exo = cfg.exo
+    return ParamRanges(
+        stride_ratio=tuple(cfg.env.stride_ratio),
+        cadence_ratio=tuple(cfg.env.cadence_ratio),
+        kappa=tuple(exo.kappa) if exo.enabled else (0.0, 0.0),
+        delay=tuple(exo.delay) if exo.enabled else (0.0, 0.0),
+    )
+
+
+def make_simulation(
+    cfg: TrainConfig,
+    human,
+    n: int,
+    seed: int,
+    muscle_map,
+    activations: MCNActivations,
+    mee_rate: MetabolicRate,
+) -> GaitSimulation:
+    """The N simulations of ``human`` on a physics backend, with their models given at construction."""
+    env_cfg = cfg.env
+    backend = BatchBackend(
+        human.model, n, resolve_threads(env_cfg.physics_threads), fields=(*DEFAULT_FIELDS, "qfrc_constraint")
+    )
+    return GaitSimulation(
+        human,
+        backend,
+        sim_hz=env_cfg.sim_hz,
+        control_hz=env_cfg.control_hz,
+        action_scale=env_cfg.action_scale,
+        phase_scale=env_cfg.phase_scale,
+        ranges=param_ranges(cfg),
+        exo_cfg=cfg.exo,
+        pathology=pathology_pkg.make_pathology(cfg.pathology or "healthy", seed=seed),
+        muscle_map=muscle_map,
+        activation_fn=activations,
+        mee_fn=mee_rate,
+        mee_keys=mee_rate.keys,
+        assist=make_root_assist(cfg.assist, n),
+        actuation=env_cfg.actuation,
+        task=env_cfg.task,
+        balance=make_balance(cfg.balance),
+        phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
         seed=seed,
     )

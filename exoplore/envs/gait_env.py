@@ -10,31 +10,8 @@ the phase increment scaled by ``env.phase_scale`` (cycles). Mirrored sims (phase
 Step output (besides ``observation``, ``reward`` [N, 1], ``done``/``terminated``/``truncated``
 [N, 1]): ``("reward_terms", name)`` [N] per composer term (and ``"<term>/<part>"``);
 ``("mcn", "A")`` [N, 14, 80], ``("mcn", "b")`` [N, 14], ``("mcn", "tau_mcn")`` [N, 14]: one
-tuple per sim and control step, at a random substep (zeros after a reset); and ``info``:
-
-| key                  | shape   | meaning                                                       |
-|----------------------|---------|---------------------------------------------------------------|
-| (reward contract)    |         | the 14 keys of exoplore/rewards/keys.py (float32)             |
-| step_length          | []      | last step length (m), see exoplore/envs/events.py             |
-| cycle_count          | [] int64| right heel strikes since reset                                |
-| heel_strike          | [2] bool| heel strike this step (R, L)                                  |
-| foot_contact         | [2] bool| foot-ground contact (R, L)                                    |
-| exo_torque           | [2]     | exo hip torque at the last substep (R, L), N m                |
-| exo_delay            | []      | exo delay (s)                                                 |
-| stride_ratio         | []      | episode's stride ratio                                        |
-| cadence_ratio        | []      | episode's cadence ratio                                       |
-| severity             | []      | pathology severity (preset units; 0 healthy)                  |
-| phase0               | []      | episode's start phase in [0, 1)                               |
-| phase                | []      | continuous gait phase (cycles since phase 0)                  |
-| mirrored             | [] bool | observation/action mirrored this step                         |
-| time                 | []      | time since reset (s)                                          |
-| pelvis_pos           | [3]     | pelvis world position (m)                                     |
-| com_pos              | [3]     | whole-body centre of mass (m)                                 |
-| grf                  | [2, 3]  | ground reaction force per foot (R, L) x (x, y, z), N          |
-| joint_angles         | [25]    | PD DoF angles (rad), ``env.pd_names`` order                   |
-| activations          | [80]    | muscle activations at the last substep                        |
-| fall / unstable      | [] bool | why a sim terminated                                          |
-| root_assist          | []      | strength of the virtual root assist (0 without; training only) |
+tuple per sim and control step, at a random substep (zeros after a reset); and ``info``
+(the table in exoplore/envs/specs.py).
 """
 
 from __future__ import annotations
@@ -42,13 +19,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from exoplore.envs.events import GaitEvents, foot_targets
 from exoplore.envs.mirror import joint_mirror
 from exoplore.envs.observation import ObservationLayout, heading_rotation, pathology_features
-from exoplore.envs.simulation import ACTION_CLIP, OBS_BODIES, GaitSimulation
+from exoplore.envs.simulation import OBS_BODIES, GaitSimulation
+from exoplore.envs.specs import env_specs
 from exoplore.rewards import keys
 from exoplore.sim.muscles import muscle_table
 
@@ -57,29 +34,6 @@ HEAD = OBS_BODIES.index("head")
 FEET = (OBS_BODIES.index("calcn_r"), OBS_BODIES.index("calcn_l"))
 PELVIS = OBS_BODIES.index("pelvis")
 TORSO = OBS_BODIES.index("torso")
-EXTRA_INFO = {  # key -> (per-sim shape, dtype)
-    "step_length": ((), torch.float32),
-    "cycle_count": ((), torch.int64),
-    "heel_strike": ((2,), torch.bool),
-    "foot_contact": ((2,), torch.bool),
-    "exo_torque": ((2,), torch.float32),
-    "exo_delay": ((), torch.float32),
-    "stride_ratio": ((), torch.float32),
-    "cadence_ratio": ((), torch.float32),
-    "severity": ((), torch.float32),
-    "phase0": ((), torch.float32),
-    "phase": ((), torch.float32),
-    "mirrored": ((), torch.bool),
-    "time": ((), torch.float32),
-    "pelvis_pos": ((3,), torch.float32),
-    "com_pos": ((3,), torch.float32),
-    "grf": ((2, 3), torch.float32),
-    "joint_angles": ((25,), torch.float32),
-    "activations": ((80,), torch.float32),
-    "fall": ((), torch.bool),
-    "unstable": ((), torch.bool),
-    "root_assist": ((), torch.float32),
-}
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
@@ -130,12 +84,6 @@ class GaitEnv(EnvBase):
         mask[[i for i, name in enumerate(sim.pd_names) if name in sim.human.upper_joint_names]] = True
         mask[-1] = True  # the phase increment: impl noise 0.5 on every dim but the legs'
         self.upper_body_action_mask = torch.as_tensor(mask)
-        # the sim calls the env's torch models (these read self.mcn and self.device at each call)
-        if mee_model is None:
-            sim.connect(self._activations, sim.mee_fn, sim.mee_keys)
-        else:
-            mee_keys = tuple(getattr(mee_model, "in_keys", ("activation",))) or ("activation",)
-            sim.connect(self._activations, self._mee, mee_keys)
         self._prev_vel = np.zeros((n, 3, 3))  # head linear, head angular, pelvis linear
         self._mirrored = np.zeros(n, bool)
         self._last_td: TensorDict | None = None
@@ -149,7 +97,15 @@ class GaitEnv(EnvBase):
         self.sim.params.set_spread(frac)
 
     def set_params(
-        self, ids=None, *, stride=None, cadence=None, kappa=None, delay=None, severity=None, phase0=None
+        self,
+        ids=None,
+        *,
+        stride_ratio=None,
+        cadence_ratio=None,
+        kappa=None,
+        delay=None,
+        severity=None,
+        phase0=None,
     ) -> None:
         """Fix parameters of sims ``ids`` (default all) for their following episodes (applied at
         their next reset): stride/cadence ratios, exo gain kappa (Nm) and delay (s), pathology
@@ -158,31 +114,22 @@ class GaitEnv(EnvBase):
         if severity is not None and self.sim.pathology is not None:
             self.sim.pathology.preset.check_severity(severity)
         if delay is not None and np.any(
-            np.asarray(delay) > (self.sim.exo.max_delay_s if self.sim.exo else np.inf)
+            np.asarray(delay) > (self.sim.exo.max_delay if self.sim.exo else np.inf)
         ):
-            raise ValueError(f"delay={delay!r} is above the configured maximum {self.sim.exo.max_delay_s} s")
+            raise ValueError(f"delay={delay!r} is above the configured maximum {self.sim.exo.max_delay} s")
         self.sim.params.fix(
-            ids, stride=stride, cadence=cadence, kappa=kappa, delay=delay, severity=severity, phase0=phase0
+            ids,
+            stride_ratio=stride_ratio,
+            cadence_ratio=cadence_ratio,
+            kappa=kappa,
+            delay=delay,
+            severity=severity,
+            phase0=phase0,
         )
 
     def clear_params(self, ids=None) -> None:
         """Return sims ``ids`` (default all) to sampled parameters."""
         self.sim.params.unfix(None if ids is None else np.asarray(ids, dtype=np.int64).reshape(-1))
-
-    # ------------------------------------------------------------------ torch callables
-    @torch.no_grad()
-    def _activations(self, A: np.ndarray, tau_active: np.ndarray) -> np.ndarray:
-        dev = self.device
-        a = self.mcn(
-            torch.as_tensor(A, dtype=torch.float32, device=dev),
-            torch.as_tensor(tau_active, dtype=torch.float32, device=dev),
-        )
-        return a.detach().cpu().double().numpy()
-
-    @torch.no_grad()
-    def _mee(self, state) -> np.ndarray:
-        rate = self.mee_model({k: torch.as_tensor(v, dtype=torch.float32) for k, v in state.items()})
-        return rate.double().numpy()
 
     # ------------------------------------------------------------------ specs
     def _term_names(self) -> list[str]:
@@ -191,42 +138,9 @@ class GaitEnv(EnvBase):
         return list(terms.keys())
 
     def _make_specs(self) -> None:
-        n, s = self.num_envs, self.sim
-        nl, nm = len(s.leg_dofs), len(s.muscles)
-        f32 = torch.float32
-        info = {}
-        for key, shape in keys.KEY_SHAPES.items():
-            shape = tuple(len(s.arm_names) if d == -1 else d for d in shape)
-            info[key[1]] = Unbounded(shape=(n, *shape), dtype=f32)
-        for key, (shape, dtype) in EXTRA_INFO.items():
-            shape = (nm,) if key == "activations" else (s.n_pd,) if key == "joint_angles" else shape
-            info[key] = (
-                Categorical(2, shape=(n, *shape), dtype=torch.bool)
-                if dtype == torch.bool
-                else Unbounded(shape=(n, *shape), dtype=dtype)
-            )
-        self.observation_spec = Composite(
-            observation=Unbounded(shape=(n, self.layout.dim), dtype=f32),
-            info=Composite(info, shape=(n,)),
-            mcn=Composite(
-                A=Unbounded(shape=(n, nl, nm), dtype=f32),
-                b=Unbounded(shape=(n, nl), dtype=f32),
-                tau_mcn=Unbounded(shape=(n, nl), dtype=f32),
-                shape=(n,),
-            ),
-            reward_terms=Composite(
-                {k: Unbounded(shape=(n,), dtype=f32) for k in self.term_names}, shape=(n,)
-            ),
-            shape=(n,),
-        )
-        self.action_spec = Bounded(-ACTION_CLIP, ACTION_CLIP, shape=(n, self.act_dim), dtype=f32)
-        self.reward_spec = Unbounded(shape=(n, 1), dtype=f32)
-        self.done_spec = Composite(
-            done=Categorical(2, shape=(n, 1), dtype=torch.bool),
-            terminated=Categorical(2, shape=(n, 1), dtype=torch.bool),
-            truncated=Categorical(2, shape=(n, 1), dtype=torch.bool),
-            shape=(n,),
-        )
+        specs = env_specs(self.num_envs, self.sim, self.layout.dim, self.act_dim, self.term_names)
+        self.observation_spec, self.action_spec = specs["observation"], specs["action"]
+        self.reward_spec, self.done_spec = specs["reward"], specs["done"]
 
     # ------------------------------------------------------------------ observation + info
     def _observe(self, step_out: dict | None, reset_ids: np.ndarray | None) -> tuple[TensorDict, np.ndarray]:
@@ -323,7 +237,7 @@ class GaitEnv(EnvBase):
             keys.ARM_Q_REF: q_ref[:, s.arm_pd],
             keys.MEE_RATE: out.get("mee_rate", zeros),
             keys.EXO_POWER: out.get("exo_power", np.zeros((n, 2))),
-            keys.EXO_GAIN: s.value["kappa"] if s.exo_on else zeros,
+            keys.KAPPA: s.value["kappa"] if s.exo_on else zeros,
         }
 
     def _head_motion(self, kin: dict, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -354,7 +268,7 @@ class GaitEnv(EnvBase):
         return np.stack([pelvis_roll, torso_roll, foot_yaw], 1)
 
     def _extra_info(self, kin: dict, ev: dict, mirrored: np.ndarray, out: dict) -> dict[str, np.ndarray]:
-        """The info keys beyond the reward contract (EXTRA_INFO; the module docstring's table)."""
+        """The info keys beyond the reward contract (EXTRA_INFO, exoplore/envs/specs.py)."""
         s, value = self.sim, self.sim.value
         root_pos = kin["pos"][:, 0]
         return {
@@ -363,9 +277,9 @@ class GaitEnv(EnvBase):
             "heel_strike": ev["heel_strike"],
             "foot_contact": kin["contact"],
             "exo_torque": s.exo_torque,
-            "exo_delay": value["delay"],
-            "stride_ratio": value["stride"],
-            "cadence_ratio": value["cadence"],
+            "delay": value["delay"],
+            "stride_ratio": value["stride_ratio"],
+            "cadence_ratio": value["cadence_ratio"],
             "severity": value["severity"],
             "phase0": value["phase0"],
             "phase": s.phase,

@@ -7,15 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PARAM_NAMES = ("stride", "cadence", "kappa", "delay", "severity", "phase0")
+PARAM_NAMES = ("stride_ratio", "cadence_ratio", "kappa", "delay", "severity", "phase0")
 
 
 @dataclass
 class ParamRanges:
     """Per-episode parameter ranges: gait ratios (env group) and exo parameters (exo group)."""
 
-    stride: tuple[float, float]
-    cadence: tuple[float, float]
+    stride_ratio: tuple[float, float]
+    cadence_ratio: tuple[float, float]
     kappa: tuple[float, float]  # Nm
     delay: tuple[float, float]  # s
 
@@ -66,8 +66,8 @@ class ParamSampler:
             return 0.5 * (lo + hi) + self.spread * (self.rng.random(k) - 0.5) * (hi - lo)
 
         out = {
-            "stride": gait(r.stride),
-            "cadence": gait(r.cadence),
+            "stride_ratio": gait(r.stride_ratio),
+            "cadence_ratio": gait(r.cadence_ratio),
             "kappa": self.rng.uniform(*r.kappa, size=k),
             "delay": self.rng.uniform(*r.delay, size=k),
             "severity": (

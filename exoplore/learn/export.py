@@ -25,6 +25,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from exoplore.atomic import atomic_write
+from exoplore.config import upgrade_stored_config
 from exoplore.learn.mcn import MuscleCoordinationNetwork
 from exoplore.learn.posenet import GaussianHead, ObservationNormalizer, make_mlp
 
@@ -197,4 +198,7 @@ def _rebuild(payload: dict[str, Any]) -> Generator:
             negative_slope=m["negative_slope"],
         )
         mcn.load_state_dict(m["state_dict"])
-    return Generator(head, mcn, payload["meta"])
+    meta = dict(payload["meta"])
+    if meta.get("config"):  # the training config, under today's key names
+        meta["config"] = upgrade_stored_config(meta["config"])
+    return Generator(head, mcn, meta)

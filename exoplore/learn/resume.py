@@ -30,7 +30,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import ConfigError
+from exoplore.config import ConfigError, upgrade_stored_config
 from exoplore.learn.checkpoint import CheckpointError, list_checkpoints, read_checkpoint, scan_checkpoints
 
 log = logging.getLogger(__name__)
@@ -194,7 +194,7 @@ def stored_config(state: dict[str, Any]) -> dict[str, Any] | None:
     if not isinstance(text, str) or not text.strip():
         return None
     try:
-        node = OmegaConf.create(text)
+        node = OmegaConf.create(upgrade_stored_config(text))  # under today's key names
     except Exception:  # noqa: BLE001 - an unreadable config is treated as no config (warned)
         return None
     return as_dict(node) if isinstance(node, DictConfig) else None

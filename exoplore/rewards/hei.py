@@ -1,7 +1,7 @@
 """Human-exoskeleton interaction terms: ``hei`` (paper), ``assist`` and ``none`` (ablations).
 
-``k`` below is the unscaled gain ``kappa_Nm / gain_scale_nm`` (REFERENCE sec. 2: K = 30 Nm * k;
-the authors' HEI divides by the unscaled k). Both terms switch off when ``kappa <= gain_eps_nm``,
+``k`` below is the unit gain ``kappa / 30 N m`` (REFERENCE sec. 2: K = 30 Nm * k; the authors'
+HEI divides by the unit gain). Both terms switch off when ``kappa <= kappa_eps``,
 where the exo applies no torque and the quotient is undefined: hei = 1 (multiplicative) or 0
 (additive), as in the authors' code and REFERENCE sec. 4; assist = 0.
 """
@@ -14,7 +14,7 @@ from tensordict import TensorDictBase
 from exoplore.config import ConfigError
 from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
-from exoplore.sim.exo_controller import IMPL_GAIN_SCALE_NM  # the one 30 N m: K = 30 Nm * k
+from exoplore.sim.exo_controller import KAPPA_PER_UNIT_GAIN  # the one 30 N m: K = 30 Nm * k
 
 EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
 
@@ -23,7 +23,7 @@ class _ExoPowerTerm(RewardTerm):
     """A per-side term of the exo power: ``form`` (one of ``FORMS``, the first by default) and
     ``z_scale`` set the shape; ``_per_side_input`` gives ``P_k / (z_scale k)``."""
 
-    in_keys = (keys.EXO_POWER, keys.EXO_GAIN)
+    in_keys = (keys.EXO_POWER, keys.KAPPA)
     where = "reward.exo_power_term"
     FORMS: tuple[str, ...] = ()
 
@@ -31,22 +31,21 @@ class _ExoPowerTerm(RewardTerm):
         self,
         form: str | None = None,
         z_scale: float = 5.0,
-        gain_scale_nm: float = IMPL_GAIN_SCALE_NM,
-        gain_eps_nm: float = 1e-6,
+        kappa_eps: float = 1e-6,
     ) -> None:
         super().__init__()
         form = self.FORMS[0] if form is None else form
         if form not in self.FORMS:
             raise ConfigError(f"{self.where}.form={form!r} is not allowed; allowed: {', '.join(self.FORMS)}")
-        check_positive(self.where, z_scale=z_scale, gain_scale_nm=gain_scale_nm, gain_eps_nm=gain_eps_nm)
+        check_positive(self.where, z_scale=z_scale, kappa_eps=kappa_eps)
         self.form, self.z_scale = form, float(z_scale)
-        self.gain_scale_nm, self.gain_eps_nm = float(gain_scale_nm), float(gain_eps_nm)
+        self.kappa_eps = float(kappa_eps)
 
     def _per_side_input(self, td: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         """(``P_k / (z_scale k)`` [N, 2] with k clamped away from 0, mask [N] of sims with the exo on)."""
-        kappa = read(td, keys.EXO_GAIN)
-        on = kappa > self.gain_eps_nm
-        k = torch.clamp(kappa, min=self.gain_eps_nm) / self.gain_scale_nm
+        kappa = read(td, keys.KAPPA)
+        on = kappa > self.kappa_eps
+        k = torch.clamp(kappa, min=self.kappa_eps) / KAPPA_PER_UNIT_GAIN
         return read(td, keys.EXO_POWER) / (self.z_scale * k.unsqueeze(-1)), on
 
 

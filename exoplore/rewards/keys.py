@@ -29,7 +29,7 @@ lengths metres, velocities m/s, powers watts, the exoskeleton gain newton-metres
 | ("info", "mee_rate")             | []    | metabolic rate of the selected exoplore.mee model, averaged    |
 |                                  |       | over the control step's substeps (model units; W if physiol.)  |
 | ("info", "exo_power")            | [2]   | exoskeleton power per side (R, L): P_k = tau_k * hip_flex_vel_k |
-| ("info", "exo_gain")             | []    | exoskeleton gain kappa in Nm (K = 30 Nm * k, REFERENCE sec. 2) |
+| ("info", "kappa")                | []    | exoskeleton gain kappa in Nm (K = 30 Nm * k, REFERENCE sec. 2) |
 
 Between heel strikes the env keeps the last heel-strike values of ``foot_pos``/``foot_target``
 (the step reward then stays constant over the step).
@@ -62,7 +62,7 @@ ARM_Q = (INFO, "arm_q")
 ARM_Q_REF = (INFO, "arm_q_ref")
 MEE_RATE = (INFO, "mee_rate")
 EXO_POWER = (INFO, "exo_power")
-EXO_GAIN = (INFO, "exo_gain")
+KAPPA = (INFO, "kappa")
 
 # Order of the last dim of BODY_ANGLE / BODY_ANGLE_REF.
 SWAY_BODIES = ("pelvis", "spine", "foot")
@@ -89,7 +89,7 @@ KEY_SHAPES: dict[tuple[str, str], tuple[int, ...]] = {
     ARM_Q_REF: (-1,),
     MEE_RATE: (),
     EXO_POWER: (len(EXO_SIDES),),
-    EXO_GAIN: (),
+    KAPPA: (),
 }
 
 
@@ -152,7 +152,7 @@ def synthetic_step(n: int, num_arm_joints: int = 4, seed: int = 0) -> TensorDict
             ARM_Q_REF[1]: r(num_arm_joints, scale=1.0, low=-0.5),
             MEE_RATE[1]: r(scale=6.0),
             EXO_POWER[1]: r(2, scale=20.0, low=-10.0),
-            EXO_GAIN[1]: r(scale=21.0),
+            KAPPA[1]: r(scale=21.0),
         },
         batch_size=[n],
     )

@@ -8,8 +8,8 @@ range is an error unless ``allow_extrapolation=true``, which makes it a warning 
 also write into their outputs (summary.json, pws.json, the dataset manifest).
 
 The training range comes from the config the trainer stored in the generator (``meta["config"]``,
-see exoplore/learn/export.py): ``env.stride_ratio``, ``env.cadence_ratio``, ``exo.gain_nm``
-(``[0, 0]`` when trained with ``exo.enabled=false``), ``exo.delay_s`` and the pathology group's
+see exoplore/learn/export.py): ``env.stride_ratio``, ``env.cadence_ratio``, ``exo.kappa``
+(``[0, 0]`` when trained with ``exo.enabled=false``), ``exo.delay`` and the pathology group's
 severity range. A generator without a stored config is checked against the app's own groups.
 """
 
@@ -26,7 +26,7 @@ from omegaconf import DictConfig, OmegaConf
 from exoplore.config import (
     CADENCE_LIMIT,
     DELAY_LIMIT,
-    GAIN_LIMIT,
+    KAPPA_LIMIT,
     STRIDE_LIMIT,
     ConfigError,
     EnvConfig,
@@ -86,16 +86,16 @@ def _severity(cfg: DictConfig) -> tuple[tuple[float, float], tuple[float, float]
 def training_ranges(cfg: DictConfig) -> dict[str, Range]:
     """The ranges a generator trained with ``cfg`` saw (module docstring)."""
     env, exo = EnvConfig(), ExoConfig()
-    gain = _pair(cfg, "exo.gain_nm", exo.gain_nm)
+    gain = _pair(cfg, "exo.kappa", exo.kappa)
     enabled = bool(OmegaConf.select(cfg, "exo.enabled", default=True))
     sampled, _, name = _severity(cfg)
     return {
-        "stride": Range(*_pair(cfg, "env.stride_ratio", env.stride_ratio), "its env.stride_ratio"),
-        "cadence": Range(*_pair(cfg, "env.cadence_ratio", env.cadence_ratio), "its env.cadence_ratio"),
-        "kappa": Range(*gain, "its exo.gain_nm", UNITS["kappa"])
+        "stride_ratio": Range(*_pair(cfg, "env.stride_ratio", env.stride_ratio), "its env.stride_ratio"),
+        "cadence_ratio": Range(*_pair(cfg, "env.cadence_ratio", env.cadence_ratio), "its env.cadence_ratio"),
+        "kappa": Range(*gain, "its exo.kappa", UNITS["kappa"])
         if enabled
         else Range(0.0, 0.0, "it was trained with exo.enabled=false", UNITS["kappa"]),
-        "delay": Range(*_pair(cfg, "exo.delay_s", exo.delay_s), "its exo.delay_s", UNITS["delay"]),
+        "delay": Range(*_pair(cfg, "exo.delay", exo.delay), "its exo.delay", UNITS["delay"]),
         "severity": Range(*sampled, f"its pathology.severity ({name})"),
     }
 
@@ -105,9 +105,9 @@ def limits(sim: DictConfig) -> dict[str, Range]:
     enabled = bool(OmegaConf.select(sim, "exo.enabled", default=True))
     _, preset, name = _severity(sim)
     return {
-        "stride": Range(*STRIDE_LIMIT, "the stride ratio limit"),
-        "cadence": Range(*CADENCE_LIMIT, "the cadence ratio limit"),
-        "kappa": Range(*GAIN_LIMIT, "the exo gain limit", UNITS["kappa"])
+        "stride_ratio": Range(*STRIDE_LIMIT, "the stride ratio limit"),
+        "cadence_ratio": Range(*CADENCE_LIMIT, "the cadence ratio limit"),
+        "kappa": Range(*KAPPA_LIMIT, "the exo gain limit", UNITS["kappa"])
         if enabled
         else Range(0.0, 0.0, "the simulation has no exo (exo.enabled=false)", UNITS["kappa"]),
         "delay": Range(*DELAY_LIMIT, "the exo delay limit", UNITS["delay"]),

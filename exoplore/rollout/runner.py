@@ -41,15 +41,8 @@ from exoplore.sim.reference_gait import REFERENCE_CYCLE_S, step_frequency, step_
 
 log = logging.getLogger(__name__)
 
-SAMPLE_KEYS = ("stride", "cadence", "kappa", "delay", "severity")
-# sample key -> the env's info key reporting the value in force
-INFO_PARAM_KEYS = {
-    "stride": "stride_ratio",
-    "cadence": "cadence_ratio",
-    "kappa": "exo_gain",
-    "delay": "exo_delay",
-    "severity": "severity",
-}
+# A sample's keys; the env's info reports the value in force under the same names.
+SAMPLE_KEYS = ("stride_ratio", "cadence_ratio", "kappa", "delay", "severity")
 
 
 @dataclass(frozen=True)
@@ -116,7 +109,7 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
     the pathology's sampler). Accepts a list of dicts (kappa/delay default 0, severity None), a
     dict of columns, or an [S, k] array with columns in ``SAMPLE_KEYS`` order (k >= 2)."""
     if isinstance(samples, Mapping):
-        n = len(np.atleast_1d(samples.get("stride", [])))
+        n = len(np.atleast_1d(samples.get("stride_ratio", [])))
         rows = [{k: np.atleast_1d(v)[i] for k, v in samples.items()} for i in range(n)]
     elif isinstance(samples, np.ndarray) or (
         isinstance(samples, Sequence) and samples and not isinstance(samples[0], Mapping)
@@ -137,15 +130,15 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
         unknown = sorted(set(row) - set(SAMPLE_KEYS))
         if unknown:
             raise ValueError(f"sample {i} has unknown keys {unknown}; allowed: {', '.join(SAMPLE_KEYS)}")
-        for key in ("stride", "cadence"):
+        for key in ("stride_ratio", "cadence_ratio"):
             if row.get(key) is None:
                 raise ValueError(f"sample {i} lacks {key!r} (a ratio > 0)")
         for key in SAMPLE_KEYS:
             value = row.get(key)
             out[key][i] = (0.0 if key in ("kappa", "delay") else np.nan) if value is None else float(value)
     for key, ok, allowed in (
-        ("stride", out["stride"] > 0, "ratios > 0"),
-        ("cadence", out["cadence"] > 0, "ratios > 0"),
+        ("stride_ratio", out["stride_ratio"] > 0, "ratios > 0"),
+        ("cadence_ratio", out["cadence_ratio"] > 0, "ratios > 0"),
         ("kappa", out["kappa"] >= 0, ">= 0 N m"),
         ("delay", out["delay"] >= 0, ">= 0 s"),
     ):
@@ -161,7 +154,7 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
 
 def commanded_gait(samples: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """Commanded step length (m) and step frequency (steps/s) of the samples' ratios."""
-    return step_length(samples["stride"]), step_frequency(samples["cadence"])
+    return step_length(samples["stride_ratio"]), step_frequency(samples["cadence_ratio"])
 
 
 class _BatchRecorder:
@@ -246,11 +239,11 @@ def rollout(
     if overrides:
         opts = RolloutOptions(**{**opts.__dict__, **overrides})
     cols = normalize_samples(samples)
-    n_samples = len(cols["stride"])
+    n_samples = len(cols["stride_ratio"])
     record_qpos = sorted({int(i) for i in record_qpos})
     if record_qpos and not 0 <= record_qpos[0] <= record_qpos[-1] < n_samples:
         raise ValueError(f"record_qpos={record_qpos} must be sample indices in [0, {n_samples})")
-    durations = opts.durations(cols["cadence"])
+    durations = opts.durations(cols["cadence_ratio"])
     own_env = env is None
     if own_env:
         env_batch = opts.batch_size or train_config(cfg).env.num_envs
@@ -297,7 +290,7 @@ def _run_batch(env, policy, cols, ids, n_steps, opts, trajectories, qpos_out, re
     n = env.num_envs
     # sims beyond the samples of a short last batch repeat its first sample; their data is dropped
     slot = np.concatenate([ids, np.full(n - k, ids[0])])
-    params = {key: cols[key][slot] for key in ("stride", "cadence", "kappa", "delay")}
+    params = {key: cols[key][slot] for key in ("stride_ratio", "cadence_ratio", "kappa", "delay")}
     severity = None if np.isnan(cols["severity"][0]) else cols["severity"][slot]
     env.clear_params()
     env.set_params(**params, severity=severity, phase0=opts.phase0)
@@ -308,7 +301,7 @@ def _run_batch(env, policy, cols, ids, n_steps, opts, trajectories, qpos_out, re
     td = env.reset()
     info = td["info"][:k]
     rec.record(info, env.sim.backend.qpos[:k])
-    reported = {key: info[info_key].double().numpy().copy() for key, info_key in INFO_PARAM_KEYS.items()}
+    reported = {key: info[key].double().numpy().copy() for key in SAMPLE_KEYS}
     ended = np.zeros(k, bool)
     end_step = n_steps.copy()
     fell = np.zeros(k, bool)

@@ -30,15 +30,15 @@ import numpy as np
 
 # impl: the authors sample a unit gain k in [0, 0.7] and apply K = 30 Nm * k; configs here
 # carry kappa in Nm (paper range [0, 21] Nm). Convert with these two helpers only.
-IMPL_GAIN_SCALE_NM = 30.0
+KAPPA_PER_UNIT_GAIN = 30.0
 
 
-def kappa_nm_from_unit(k: np.ndarray | float) -> np.ndarray:
-    return np.asarray(k, dtype=float) * IMPL_GAIN_SCALE_NM
+def kappa_from_unit_gain(k: np.ndarray | float) -> np.ndarray:
+    return np.asarray(k, dtype=float) * KAPPA_PER_UNIT_GAIN
 
 
-def unit_from_kappa_nm(kappa_nm: np.ndarray | float) -> np.ndarray:
-    return np.asarray(kappa_nm, dtype=float) / IMPL_GAIN_SCALE_NM
+def unit_gain_from_kappa(kappa_nm: np.ndarray | float) -> np.ndarray:
+    return np.asarray(kappa_nm, dtype=float) / KAPPA_PER_UNIT_GAIN
 
 
 SIGNALS: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
@@ -73,7 +73,7 @@ class DelayedOutputFeedback:
         exo_hz: int = 100,
         alpha: float = 0.05,
         signal: str = "sin_r_minus_sin_l",
-        max_delay_s: float = 0.5,
+        max_delay: float = 0.5,
         n_short: int = 16,
         n_long: int = 16,
         long_stride: int = 6,
@@ -88,8 +88,8 @@ class DelayedOutputFeedback:
             raise ValueError(f"alpha={alpha!r} is not allowed; allowed: (0, 1]")
         if signal not in SIGNALS:
             raise ValueError(f"unknown exo signal {signal!r}; allowed: {', '.join(SIGNALS)}")
-        if not max_delay_s >= 0.0:
-            raise ValueError(f"max_delay_s={max_delay_s!r} is not allowed; allowed: >= 0 s")
+        if not max_delay >= 0.0:
+            raise ValueError(f"max_delay={max_delay!r} is not allowed; allowed: >= 0 s")
         if n_short < 1 or n_long < 0 or long_stride < 1:
             raise ValueError(
                 f"history sizes n_short={n_short}, n_long={n_long}, long_stride={long_stride}; "
@@ -101,59 +101,59 @@ class DelayedOutputFeedback:
         self.alpha = float(alpha)
         self.signal_name = signal
         self._signal = SIGNALS[signal]
-        self.max_delay_s = float(max_delay_s)
+        self.max_delay = float(max_delay)
         n = self.num_sims
 
         self.kappa = np.zeros(n)  # Nm
-        self.delay_s = np.zeros(n)
+        self.delay = np.zeros(n)
         self.delay_steps = np.zeros(n, dtype=np.int64)
         self.theta = np.zeros((n, 2))  # filtered hip flexion (R, L)
         self.torque = np.zeros((n, 2))  # held output (R, L)
         # Ring buffers written at slot count % length; count = samples since reset.
-        self._u = np.zeros((n, self.delay_samples(self.max_delay_s) + 1))
+        self._u = np.zeros((n, self.delay_samples(self.max_delay) + 1))
         self.history_lags = np.concatenate([np.arange(n_short), n_short + long_stride * np.arange(n_long)])
         self._hist = np.zeros((n, int(self.history_lags[-1]) + 1, 2))
         self._count = np.zeros(n, dtype=np.int64)
         self._substep = np.zeros(n, dtype=np.int64)
 
     # ------------------------------------------------------------------ parameters
-    def delay_samples(self, delay_s: np.ndarray | float) -> np.ndarray:
+    def delay_samples(self, delay: np.ndarray | float) -> np.ndarray:
         """Delay in 100 Hz samples, ``int(dt * exo_hz)`` as the authors do (+1e-9 so that a
         delay written as 0.29 s is 29 samples, not 28 from float rounding)."""
-        return np.floor(np.asarray(delay_s, dtype=float) * self.exo_hz + 1e-9).astype(np.int64)
+        return np.floor(np.asarray(delay, dtype=float) * self.exo_hz + 1e-9).astype(np.int64)
 
     @property
     def history_lags_s(self) -> np.ndarray:
         return self.history_lags / self.exo_hz
 
-    def set_params(self, ids, kappa, delay_s) -> None:
+    def set_params(self, ids, kappa, delay) -> None:
         """Per-sim gain (Nm) and delay (s); scalars broadcast over ``ids``. The held torque
         is recomputed from the buffered signal at once; past history entries are kept."""
         ids = self._ids(ids)
         kappa = np.broadcast_to(np.asarray(kappa, dtype=float), ids.shape)
-        delay_s = np.broadcast_to(np.asarray(delay_s, dtype=float), ids.shape)
+        delay = np.broadcast_to(np.asarray(delay, dtype=float), ids.shape)
         if not np.all(np.isfinite(kappa)):
             raise ValueError(f"kappa={kappa} is not allowed; allowed: finite gains in Nm")
-        if not np.all((delay_s >= 0.0) & (delay_s <= self.max_delay_s)):
-            raise ValueError(f"delay_s={delay_s} is not allowed; allowed: [0, {self.max_delay_s}] s")
+        if not np.all((delay >= 0.0) & (delay <= self.max_delay)):
+            raise ValueError(f"delay={delay} is not allowed; allowed: [0, {self.max_delay}] s")
         self.kappa[ids] = kappa
-        self.delay_s[ids] = delay_s
-        self.delay_steps[ids] = self.delay_samples(delay_s)
+        self.delay[ids] = delay
+        self.delay_steps[ids] = self.delay_samples(delay)
         self.torque[ids] = self._delayed_torque(ids)
 
     # ------------------------------------------------------------------ state
-    def reset(self, ids, hip_angle: np.ndarray, kappa=None, delay_s=None) -> None:
+    def reset(self, ids, hip_angle: np.ndarray, kappa=None, delay=None) -> None:
         """Restart sims ``ids`` from hip flexion angles (len(ids), 2), optionally with new
         parameters. The filter starts at the given angles and the delay buffer and torque
         history are filled as if the pose had been held still for longer than the maximum
         delay, so the output is continuous (held ``-/+ kappa u0``) from the first substep."""
         ids = self._ids(ids)
         hip_angle = np.asarray(hip_angle, dtype=float).reshape(ids.size, 2)
-        if kappa is not None or delay_s is not None:
+        if kappa is not None or delay is not None:
             self.set_params(
                 ids,
                 self.kappa[ids] if kappa is None else kappa,
-                self.delay_s[ids] if delay_s is None else delay_s,
+                self.delay[ids] if delay is None else delay,
             )
         self.theta[ids] = hip_angle
         self._u[ids] = self._signal(hip_angle[:, 0], hip_angle[:, 1])[:, None]

@@ -255,7 +255,19 @@ class MuscleAffineMap:
             dof_row[d] = row_of_indep.get(int(coupling.knee_cols[j]), -1)
             dof_dep[d] = j
 
-        # related rows per muscle, in DoF order, knee counted once
+        related = self._set_related_rows(human, dof_row)
+
+        self._build_moment_gather(m, related, dof_row, dof_dep, nm)
+        self.nm = nm
+        self._lengthrange = m.actuator_lengthrange[self.muscles].copy()
+        self._acc0 = m.actuator_acc0[self.muscles].copy()
+        self._params: tuple[np.ndarray, np.ndarray] | None = None
+        self._curves: MuscleCurves | None = None
+        self._set_params(m.actuator_gainprm[self._cols], m.actuator_biasprm[self._cols])
+
+    def _set_related_rows(self, human: HumanModel, dof_row: np.ndarray) -> list[list[int]]:
+        """Related rows per muscle, in DoF order, knee counted once (``related_rows``, ``width``)."""
+        m = human.model
         related = []
         for i, a in enumerate(self.muscles):
             if m.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_TENDON:
@@ -271,10 +283,13 @@ class MuscleAffineMap:
                     rows_i.append(int(dof_row[d]))
             related.append(rows_i)
         self.width = max(len(r) for r in related)
-        self.related_rows = np.full((nm, self.width), -1)
+        self.related_rows = np.full((len(self.muscles), self.width), -1)
         for i, r in enumerate(related):
             self.related_rows[i, : len(r)] = r
+        return related
 
+    def _build_moment_gather(self, m, related, dof_row: np.ndarray, dof_dep: np.ndarray, nm: int) -> None:
+        """The gather from MuJoCo's sparse moments to the related slots, and the slot tables."""
         # sparse moment entries of the muscle rows that land in a related slot, sorted by slot
         data = mujoco.MjData(m)
         mujoco.mj_forward(m, data)
@@ -312,12 +327,6 @@ class MuscleAffineMap:
         self.dense_pos = self.related_rows[i_of_slot, w_of_slot] * nm + i_of_slot
         self._row_scatter = np.zeros((len(self._slots), len(self.rows)))
         self._row_scatter[np.arange(len(self._slots)), self.related_rows[i_of_slot, w_of_slot]] = 1.0
-        self.nm = nm
-        self._lengthrange = m.actuator_lengthrange[self.muscles].copy()
-        self._acc0 = m.actuator_acc0[self.muscles].copy()
-        self._params: tuple[np.ndarray, np.ndarray] | None = None
-        self._curves: MuscleCurves | None = None
-        self._set_params(m.actuator_gainprm[self._cols], m.actuator_biasprm[self._cols])
 
     def _set_params(self, gainprm: np.ndarray, biasprm: np.ndarray) -> None:
         self._params = (gainprm.copy(), biasprm.copy())
