@@ -21,6 +21,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
+from exoplore.envs.control_loop import finite
 from exoplore.envs.events import GaitEvents, foot_targets
 from exoplore.envs.mirror import joint_mirror
 from exoplore.envs.observation import ObservationLayout, heading_rotation, pathology_features
@@ -41,9 +42,10 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
 
 
 def _info_tensor(value, dtype: torch.dtype) -> torch.Tensor:
-    """``value`` as a tensor of ``dtype``, non-finite entries zeroed (bools as they are)."""
+    """``value`` as a new tensor of ``dtype``, non-finite entries zeroed (one finiteness pass
+    when all are finite: a third of the per-key cost of ``nan_to_num``, issue #14)."""
     value = np.asarray(value)
-    return torch.as_tensor(value if value.dtype == bool else np.nan_to_num(value)).to(dtype)
+    return torch.from_numpy(finite(value) if value.dtype.kind == "f" else value).to(dtype, copy=True)
 
 
 class GaitEnv(EnvBase):
@@ -299,7 +301,7 @@ class GaitEnv(EnvBase):
         """Observation and info as tensors (info in its spec's dtypes), non-finite values zeroed."""
         n, spec = self.num_envs, self.observation_spec["info"]
         info_td = TensorDict({k: _info_tensor(v, spec[k].dtype) for k, v in info.items()}, batch_size=[n])
-        obs_t = torch.as_tensor(np.nan_to_num(obs))
+        obs_t = torch.as_tensor(finite(obs))  # obs: this step's own array
         return TensorDict({"observation": obs_t, "info": info_td}, batch_size=[n])
 
     @staticmethod

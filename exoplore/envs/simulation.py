@@ -317,9 +317,9 @@ class GaitSimulation(ControlLoop):
         """World-frame body states of the observed bodies and foot contacts (all finite)."""
         b, ix = self.backend, self.idx
         ids = ix.body_ids
-        # gather first, then make finite: the same values as nan_to_num of the whole field
-        pos = np.nan_to_num(b.xpos[:, ids])
-        cvel = np.nan_to_num(b.field("cvel")[:, ids])
+        # gather first (a copy), then make finite: the same values as nan_to_num of the whole field
+        pos = finite(b.xpos[:, ids])
+        cvel = finite(b.field("cvel")[:, ids])
         com = np.nan_to_num(b.field("subtree_com")[:, ix.root_body])
         w = cvel[..., :3]
         lin = cvel[..., 3:] + np.cross(w, pos - com[:, None])
@@ -328,7 +328,7 @@ class GaitSimulation(ControlLoop):
         quat[~np.isfinite(quat_raw).all(-1)] = (1.0, 0.0, 0.0, 0.0)
         rot = np.einsum("nbij,bjk->nbik", quat_to_mat(quat), self.rest_rot_t)
         # net floor contact force of each foot's bodies from the contact sensors (N, 2, 3)
-        grf = -np.nan_to_num(b.field("sensordata")[:, ix.grf_cols]).sum(2)
+        grf = -finite(b.field("sensordata")[:, ix.grf_cols]).sum(2)
         fz = grf[..., 2]
         return {
             "pos": pos,
@@ -338,6 +338,6 @@ class GaitSimulation(ControlLoop):
             "com": com,
             "contact": fz > CONTACT_FORCE,
             "grf": grf,
-            "heel": np.nan_to_num(b.xpos[:, ix.heel_ids]),
-            "pd_q": np.nan_to_num(b.qpos[:, self.pd_qpos]),
+            "heel": finite(b.xpos[:, ix.heel_ids]),
+            "pd_q": finite(b.qpos[:, self.pd_qpos]),
         }

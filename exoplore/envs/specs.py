@@ -59,7 +59,9 @@ EXTRA_INFO = {  # key -> (per-sim shape, dtype)
 }
 
 
-def env_specs(n: int, s: GaitSimulation, obs_dim: int, act_dim: int, term_names: list[str]) -> dict[str, Composite]:
+def env_specs(
+    n: int, s: GaitSimulation, obs_dim: int, act_dim: int, term_names: list[str]
+) -> dict[str, Composite]:
     """Observation (with info, the MCN tuple and the reward terms), action, reward and done
     specs of ``n`` sims of simulation ``s``."""
     nl, nm = len(s.leg_dofs), len(s.muscles)

@@ -212,9 +212,13 @@ class HumanModel:
         side = "rl"[swing]
         geoms = [self.foot_geoms[self.foot_geom_side == k] for k in (0, 1)]
 
-        def gap(q: np.ndarray) -> float:
-            swing_low = lowest_point(self.model, data, q, geoms[swing])
-            return swing_low - lowest_point(self.model, data, q, geoms[1 - swing]) - clearance
+        def gap(q: np.ndarray) -> float:  # one forward-kinematics pass for both feet
+            set_kinematics(self.model, data, q)
+            return (
+                lowest_of(self.model, data, geoms[swing])
+                - lowest_of(self.model, data, geoms[1 - swing])
+                - clearance
+            )
 
         q = qpos
         for joint in (f"mtp_angle_{side}", f"knee_angle_{side}"):
@@ -234,17 +238,27 @@ class HumanModel:
             q[adr] = value
             return self.consistent_qpos(q[None])[0]
 
-        ends = self.model.jnt_range[jid]
-        end = max(ends, key=lambda v: gap(moved(v)))  # the direction that lifts the foot
-        if gap(moved(end)) <= 0.0:
+        gap_at_end = {float(v): gap(moved(v)) for v in self.model.jnt_range[jid]}
+        end = max(gap_at_end, key=gap_at_end.get)  # the direction that lifts the foot
+        if gap_at_end[end] <= 0.0:
             return moved(end)
         return moved(brentq(lambda v: gap(moved(v)), qpos[adr], end, xtol=1e-4))
 
 
 def lowest_point(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray, geoms: np.ndarray) -> float:
     """Lowest world z over ``geoms`` at ``qpos`` (boxes, capsules, spheres, ellipsoids)."""
+    set_kinematics(model, data, qpos)
+    return lowest_of(model, data, geoms)
+
+
+def set_kinematics(model: mujoco.MjModel, data: mujoco.MjData, qpos: np.ndarray) -> None:
+    """Forward kinematics of ``data`` at ``qpos`` (what :func:`lowest_of` reads)."""
     data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
+
+
+def lowest_of(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray) -> float:
+    """Lowest world z over ``geoms`` in ``data``'s current kinematics."""
     low = np.inf
     for g in geoms:
         rz = data.geom_xmat[g].reshape(3, 3)[2]  # world z of each geom axis
