@@ -237,26 +237,42 @@ def test_curriculum_sets_reward_weights_and_spread_on_the_env():
 # ------------------------------------------------------------------------- episodes
 
 
-def test_episode_tracker_matches_a_loop_across_batches():
-    rng = np.random.default_rng(1)
+def test_episode_stats_from_torchrl_transforms_match_a_loop_across_batches():
+    # the trainer's episode lengths and returns come from StepCounter/RewardSum through a real
+    # collector, across batches (episodes span them); checked against the plain loop over the
+    # batches' done and reward
+    from torchrl.collectors import Collector
+
+    from exoplore.learn.trainer import EPISODE_RETURN, EPISODE_STEPS, with_episode_stats
+    from tests.envs_stub import PointMassGaitEnv
+
+    env = with_episode_stats(PointMassGaitEnv(num_envs=3, horizon_s=0.3, drift_limit=0.05, seed=1))
+    assert with_episode_stats(env) is env  # already carrying them
+    policy = lambda td: td.set("action", torch.randn(*td.batch_size, 3))  # noqa: E731
+    collector = Collector(env, policy, frames_per_batch=3 * 7, total_frames=3 * 7 * 4)
     tracker = EpisodeTracker(3)
     steps, ret, last = np.zeros(3, int), np.zeros(3), np.zeros(3, int)
-    for _ in range(3):
-        done = rng.random((3, 7)) < 0.25
-        reward = rng.normal(size=(3, 7))
+    n_episodes = 0
+    for batch in collector:
+        done, reward = batch["next", "done"].squeeze(-1), batch["next", "reward"].squeeze(-1).double()
         exp_len, exp_ret = [], []
-        for i in range(3):  # the loop the tracker vectorises
+        for i in range(3):  # what the transforms and the tracker compute
             for t in range(7):
                 steps[i] += 1
-                ret[i] += reward[i, t]
+                ret[i] += float(reward[i, t])
                 if done[i, t]:
-                    exp_len.append(steps[i])
+                    exp_len.append(int(steps[i]))
                     exp_ret.append(ret[i])
                     last[i] = steps[i]
                     steps[i], ret[i] = 0, 0.0
-        lengths, returns = tracker.update(torch.tensor(done), torch.tensor(reward))
+        lengths, returns = tracker.update(
+            done, batch["next", EPISODE_STEPS].squeeze(-1), batch["next", EPISODE_RETURN].squeeze(-1)
+        )
         assert lengths.tolist() == exp_len
-        np.testing.assert_allclose(returns.numpy(), exp_ret)
+        np.testing.assert_allclose(returns.numpy(), exp_ret, rtol=1e-5, atol=1e-5)  # RewardSum: float32
         assert tracker.last_length.tolist() == last.tolist()
         assert tracker.typical_length() == pytest.approx(np.maximum(last, steps).mean())
+        n_episodes += len(exp_len)
+    collector.shutdown()
     assert tracker.steps.tolist() == steps.tolist()
+    assert n_episodes >= 6  # episodes ended, some across batch boundaries (15-step horizon, 7-step batches)

@@ -37,7 +37,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector
-from torchrl.envs import EnvBase, ExplorationType
+from torchrl.envs import Compose, EnvBase, ExplorationType, RewardSum, StepCounter, TransformedEnv
 from tqdm.auto import tqdm
 
 from exoplore.config import ConfigError, resolve_threads
@@ -59,39 +59,39 @@ KEEP_CHECKPOINTS = 3
 FIND = object()  # Trainer(resume=FIND): look for the checkpoint itself (exoplore.learn.resume.find_resume)
 
 
-class EpisodeTracker:
-    """Per-simulation step and return counters across batches; lengths/returns of finished episodes.
+EPISODE_STEPS, EPISODE_RETURN = "step_count", "episode_reward"  # StepCounter's and RewardSum's keys
 
-    ``update(done [N, T], reward [N, T])`` is vectorised: for every step, the index of the last
-    episode end at or before it comes from a running ``cummax``, so an episode ending at ``t``
-    started right after the previous end (or ``carry`` steps before the batch).
-    """
+
+def with_episode_stats(env: EnvBase) -> EnvBase:
+    """``env`` with TorchRL's ``StepCounter`` and ``RewardSum``, which carry each sim's episode
+    length and return across collector batches (left as it is if it has both already)."""
+    have = {EPISODE_STEPS, EPISODE_RETURN} <= set(env.observation_spec.keys())
+    return env if have else TransformedEnv(env, Compose(StepCounter(), RewardSum()))
+
+
+class EpisodeTracker:
+    """Finished episodes of a batch from its ``StepCounter``/``RewardSum`` values at the done
+    steps, and each sim's last finished episode length across batches (for
+    :meth:`typical_length`)."""
 
     def __init__(self, num_envs: int) -> None:
-        self.steps = torch.zeros(num_envs, dtype=torch.long)
-        self.returns = torch.zeros(num_envs, dtype=torch.float64)
+        self.steps = torch.zeros(num_envs, dtype=torch.long)  # of each sim's running episode
         self.last_length = torch.zeros(num_envs, dtype=torch.long)  # of each sim's last finished episode
 
-    def update(self, done: torch.Tensor, reward: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(lengths [E], returns [E])`` of the E episodes that ended in this batch."""
-        done, reward = done.cpu(), reward.cpu().double()
-        n, t_len = done.shape
-        t = torch.arange(t_len).expand(n, t_len)
-        last_end = torch.where(done, t, torch.full_like(t, -1)).cummax(dim=1).values
-        prev_end = torch.cat([torch.full((n, 1), -1), last_end[:, :-1]], dim=1)  # strictly before t
-        cum = reward.cumsum(dim=1)
-        cum_at_prev = torch.where(prev_end >= 0, cum.gather(1, prev_end.clamp_min(0)), torch.zeros_like(cum))
-        lengths = torch.where(prev_end >= 0, t - prev_end, t + 1 + self.steps.unsqueeze(1))
-        returns = cum - cum_at_prev + torch.where(prev_end >= 0, 0.0, self.returns.unsqueeze(1))
-        ended = done.nonzero(as_tuple=True)
-        tail_start = last_end[:, -1]
-        last = lengths.gather(1, tail_start.clamp_min(0).unsqueeze(1)).squeeze(1)
-        self.last_length = torch.where(tail_start >= 0, last, self.last_length)
-        self.steps = torch.where(tail_start >= 0, t_len - 1 - tail_start, self.steps + t_len)
-        cum_at_tail = cum.gather(1, tail_start.clamp_min(0).unsqueeze(1)).squeeze(1)
-        tail_cum = torch.where(tail_start >= 0, cum_at_tail, -self.returns)
-        self.returns = cum[:, -1] - tail_cum
-        return lengths[ended], returns[ended]
+    def update(
+        self, done: torch.Tensor, step_count: torch.Tensor, episode_return: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(lengths [E], returns [E])`` of the E episodes that ended in this batch ([N, T]
+        inputs: the ``("next", ...)`` entries), row-major like ``done.nonzero()``."""
+        done, step_count = done.cpu(), step_count.cpu().long()
+        t = torch.arange(done.shape[1]).expand_as(done)
+        last_end = torch.where(done, t, torch.full_like(t, -1)).max(dim=1).values
+        ended = last_end >= 0
+        self.last_length = torch.where(
+            ended, step_count.gather(1, last_end.clamp_min(0)[:, None])[:, 0], self.last_length
+        )
+        self.steps = torch.where(done[:, -1], 0, step_count[:, -1])
+        return step_count[done], episode_return.cpu().double()[done]
 
     def typical_length(self) -> float:
         """Mean over sims of max(last finished episode, running episode so far), in steps.
@@ -102,7 +102,6 @@ class EpisodeTracker:
 
     def reset(self) -> None:
         self.steps.zero_()
-        self.returns.zero_()
         self.last_length.zero_()
 
 
@@ -211,8 +210,8 @@ class Trainer:
         resume: ResumePoint | None | object = FIND,
     ) -> None:
         self.cfg = cfg
-        self.env = env
         self.base_env = getattr(env, "base_env", env)
+        self.env = env = with_episode_stats(env)
         self.run_dir = Path(run_dir)
         self.ckpt_dir = self.run_dir / CHECKPOINT_DIR
         self.tracker = tracker
@@ -362,7 +361,9 @@ class Trainer:
     def _batch_metrics(self, batch: TensorDictBase) -> dict[str, float]:
         reward = batch["next", "reward"].squeeze(-1)
         done = batch["next", "done"].squeeze(-1)
-        lengths, returns = self.episodes.update(done, reward)
+        lengths, returns = self.episodes.update(
+            done, batch["next", EPISODE_STEPS].squeeze(-1), batch["next", EPISODE_RETURN].squeeze(-1)
+        )
         out = {
             "train/reward": float(reward.mean()),
             "train/episodes": float(lengths.numel()),
@@ -410,7 +411,7 @@ class Trainer:
 
         An episode's value is the one at its final (done) step, before the env resets it;
         ``value[done]`` lists the episodes in the order of ``lengths`` (row-major, like
-        ``done.nonzero()`` in :meth:`EpisodeTracker.update`).
+        ``done.nonzero()``, as :meth:`EpisodeTracker.update` lists them).
         """
         value = _step_key(batch, "info", key)
         if sampler is None or value is None:
