@@ -3,8 +3,10 @@
 #   python report.py 'sweeps=[outputs/experiments/hei_ablation/rollout]' 'label_by=[reward]'
 # Writes sweep_summary.csv (one row per job: status ok/failed/missing, overrides, final metrics),
 # curves/<metric>.png, and whatever the results allow: mee_selection* (PWS per (alpha, beta)),
-# optimum_table.csv + optimum_vs_speed.png, hei_vs_speed.png; report.json lists failed/missing
-# jobs and the tables skipped for lack of results (see exoplore/apps/report.py).
+# optimum_table.csv + optimum_vs_speed.png, hei_vs_speed.png, exo_landscape.csv + .png (CoT change
+# vs kappa = 0 over (kappa, delay), mean +- SE over rollout jobs, e.g. one per rollout.phase0);
+# report.json lists failed/missing jobs and the tables skipped for lack of results
+# (see exoplore/apps/report.py).
 defaults:
   - report_schema
   - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml

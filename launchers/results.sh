@@ -4,7 +4,7 @@
 #   RESULTS_SAMPLES=20000 RESULTS_CYCLES=5,10 launchers/results.sh --stages sample,optimize,publish
 #     (a bigger dataset with the paper's cycle filter: skip 5 cycles, keep 10; the default here is
 #     1,536 samples skipping 2 s and 2 cycles, keeping 5, to fit a 2-core session)
-# Stages (single local runs; outputs under outputs/experiments/results/<stage>):
+# Stages (single local runs but exo_grid; outputs under outputs/experiments/results/<stage>):
 #   pws        evalPWS of models/healthy_noexo on a 5x5 stride x cadence grid (0.64-2.06 m/s
 #              commanded), CoT by Umberger 2010 (J/kg/m, comparable with the human U-curve)
 #   pws_paper  the same grid with the generator's own MEE (the paper's alpha-beta model, own units)
@@ -12,6 +12,11 @@
 #              envelope over the *measured* speeds (the paper's Alg. 2 takes the grid argmin)
 #   validate   rollout at 1.25 m/s: kinematics vs the human reference (NRMSE / R / NDTW), GRF, GIF
 #   exo_check  models/healthy_gems at several (kappa, delay): does it still walk?
+#   exo_grid   models/healthy_gems at 1.22 m/s on kappa {4,8,12,16,21} N m x delay {0,0.1,...,0.5} s
+#              plus one kappa = 0 row (31 samples), a multirun of one job per start phase
+#              (rollout.phase0 = 0.0,0.2,...,0.8; --quick: kappa {0,8} x delay {0.1,0.3}, 2 phases)
+#   exo_grid_report  report.py on exo_grid: exo_landscape.png|csv, the CoT change vs kappa = 0
+#              averaged over the phases (+- SE; single cells move ~0.5 % from trajectory chaos)
 #   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay)
 #   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds
 #   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
@@ -33,15 +38,28 @@ SKIP_TIME=2.0
 SAMPLE=("rollout.skip_time=$SKIP_TIME" "rollout.skip_cycles=${CYCLES%,*}" "rollout.n_cycles=${CYCLES#*,}"
         rollout.extra_cycles=1)
 FIT=()
+EXO_KAPPAS=(4 8 12 16 21)  # N m, each with every delay, plus one kappa = 0 row (the baseline)
+EXO_DELAYS=(0 0.1 0.2 0.3 0.4 0.5)  # s
+EXO_PHASES=0.0,0.2,0.4,0.6,0.8
 if ((QUICK)); then
     GRID=('grid.stride_ratio=[0.85,1.15]' 'grid.cadence_ratio=[0.9,1.1]')
     N_SAMPLES=64
     SAMPLE=(rollout.skip_time=1.0 rollout.skip_cycles=1 rollout.n_cycles=3 rollout.extra_cycles=1)
     FIT=(surrogate.epochs=300 surrogate.patience=100 optimizer.n_starts=2)
+    EXO_KAPPAS=(8) EXO_DELAYS=(0.1 0.3) EXO_PHASES=0.0,0.5
 fi
 GIF=(video.enabled=true video.format=gif video.max_seconds=5 video.fps=12 video.width=320
      video.height=240 video.distance=3.0)
 EXO_SAMPLES='samples=[{stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 0, delay: 0}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 5, delay: 0.1}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 10, delay: 0.2}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 15, delay: 0.3}, {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 21, delay: 0.5}, {stride_ratio: 0.8, cadence_ratio: 0.9, kappa: 10, delay: 0.1}, {stride_ratio: 1.2, cadence_ratio: 1.1, kappa: 10, delay: 0.3}]'
+
+EXO_GRID="samples=[{stride_ratio: 1.0, cadence_ratio: 1.0, kappa: 0, delay: 0},"
+for k in "${EXO_KAPPAS[@]}"; do
+    for d in "${EXO_DELAYS[@]}"; do
+        EXO_GRID+=" {stride_ratio: 1.0, cadence_ratio: 1.0, kappa: $k, delay: $d},"
+    done
+done
+EXO_GRID="${EXO_GRID%,}]"
+EXO_N=$((1 + ${#EXO_KAPPAS[@]} * ${#EXO_DELAYS[@]}))  # one sim per sample
 
 single pws pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25
 single pws_paper pws.py "generator=$HEALTHY" "${GRID[@]}" env.num_envs=25
@@ -50,6 +68,9 @@ single pws_fit pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_e
 # 1.25 m/s = 1.0 x 0.67 m x 1.03 x 1.82 steps/s (the human PWS)
 single validate rollout.py "generator=$HEALTHY" stride_ratio=1.0 cadence_ratio=1.03 "${JOULES[@]}" "${GIF[@]}"
 single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figures=false video.enabled=false
+multirun exo_grid rollout.py "generator=$GEMS" "$EXO_GRID" "rollout.phase0=$EXO_PHASES" "env.num_envs=$EXO_N" \
+    figures=false video.enabled=false
+single exo_grid_report report.py "sweeps=$(stage_dir exo_grid)"
 single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \
     "dataset_dir=$(stage_dir sample)/dataset" "${SAMPLE[@]}"
 single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "${FIT[@]}"
@@ -76,6 +97,7 @@ if want_stage publish; then
         done
         copy validate video_0.gif walker.gif
         copy exo_check measures.csv exo_check_measures.csv
+        for f in exo_landscape.png exo_landscape.csv; do copy exo_grid_report "$f" "$f"; done
         for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv; do
             copy optimize "$f" "optimize_${f}"
             copy optimize_free "$f" "optimize_free_${f}"

@@ -324,28 +324,50 @@ def test_launcher_configs_compose():
 
 @pytest.mark.parametrize("flags", [(), ("--quick",)])
 def test_results_stages_compose_and_chain(flags, tmp_path):
-    """launchers/results.sh: single runs on the shipped generators, each composing and validating;
-    the CoT in joules for the human comparison; the optimiser reads the sampled dataset."""
+    """launchers/results.sh: runs on the shipped generators (single runs, but the exo_grid multirun
+    over start phases), each composing and validating; the CoT in joules for the human comparison;
+    the optimiser reads the sampled dataset; the exo landscape report reads the exo_grid sweep."""
     lines = dry_run("results", *flags, out=tmp_path)
     commands = [c for c in lines if c[0] == "python"]
-    stages = {overrides_of(c)["hydra.run.dir"].rsplit("/", 1)[1]: c for c in commands}
+    stages = {
+        overrides_of(c).get("hydra.run.dir", overrides_of(c).get("hydra.sweep.dir")).rsplit("/", 1)[1]: c
+        for c in commands
+    }
     assert list(stages) == [
         "pws",
         "pws_paper",
         "pws_fit",
         "validate",
         "exo_check",
+        "exo_grid",
+        "exo_grid_report",
         "sample",
         "optimize",
         "optimize_free",
     ]
-    for cmd in commands:
-        assert "-m" not in cmd
-        cfg = compose_job(cmd[1], cmd[2:])
-        try:
-            validate_job(cmd[1], cfg)
-        except (SystemExit, ValueError) as err:
-            pytest.fail(f"{' '.join(cmd[:2])}: {err}")
+    for name, cmd in stages.items():
+        assert ("-m" in cmd) == (name == "exo_grid"), cmd
+        jobs = expand(cmd) if "-m" in cmd else [cmd[2:]]
+        for job in jobs:
+            cfg = compose_job(cmd[1], job)
+            try:
+                validate_job(cmd[1], cfg)
+            except (SystemExit, ValueError) as err:
+                pytest.fail(f"{' '.join(cmd[:2])} {' '.join(job)}: {err}")
+    grid = overrides_of(stages["exo_grid"])
+    phases = [compose_job("rollout.py", job).rollout.phase0 for job in expand(stages["exo_grid"])]
+    samples = compose_job("rollout.py", expand(stages["exo_grid"])[0]).samples
+    kappas, delays = (
+        ({8.0}, {0.1, 0.3}) if flags else ({4.0, 8.0, 12.0, 16.0, 21.0}, {0, 0.1, 0.2, 0.3, 0.4, 0.5})
+    )
+    assert phases == ([0.0, 0.5] if flags else [0.0, 0.2, 0.4, 0.6, 0.8])
+    assert [(s.kappa, s.delay) for s in samples if s.kappa == 0] == [(0, 0)]  # one baseline per job
+    cells = [(float(s.kappa), float(s.delay)) for s in samples if s.kappa != 0]
+    assert sorted(cells) == sorted((k, d) for k in kappas for d in delays)
+    assert {(s.stride_ratio, s.cadence_ratio) for s in samples} == {(1.0, 1.0)}
+    assert int(grid["env.num_envs"]) == len(samples) == (3 if flags else 31)
+    assert grid["figures"] == "false" and grid["video.enabled"] == "false"
+    assert overrides_of(stages["exo_grid_report"])["sweeps"] == grid["hydra.sweep.dir"]
     pws = compose_job("pws.py", stages["pws"][2:])
     assert list(pws.groups_from_app) == ["mee"] and pws.mee.name == "umberger2010"
     assert "groups_from_app=[mee]" not in stages["pws_paper"]  # the generator's own (paper) MEE

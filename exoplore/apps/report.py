@@ -9,8 +9,9 @@ What :func:`build_report` writes (only the parts the results allow; the rest are
 final metrics ``final/<metric>``, ``pws``, ``summary/<key>``), ``curves/<metric>.png|.csv``
 (training curves across jobs), ``mee_selection*.csv|png`` (PWS per (alpha, beta), Alg. 1),
 ``optimum_table.csv`` + ``optimum_vs_speed.png`` (optimal kappa, dt per speed and label),
-``hei_vs_speed.png|.csv`` (RMS moment, assistive / resistive power vs speed per label), and
-``report.json``.
+``hei_vs_speed.png|.csv`` (RMS moment, assistive / resistive power vs speed per label),
+``exo_landscape.csv|png`` (CoT change vs kappa = 0 per (gait, kappa, delay), mean +- SE over the
+rollout.py jobs with a kappa = 0 row, e.g. one job per ``rollout.phase0``), and ``report.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+from exoplore.analysis.exo_landscape import exo_landscape, plot_exo_landscape
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
 from exoplore.apps.cli import run_checked
@@ -38,7 +40,16 @@ from exoplore.apps.report_tables import (
     safe_name,
     summary_rows,
 )
-from exoplore.apps.sweeps import STATUSES, JobRecord, expected_jobs, gather, job_dirs, swept_keys
+from exoplore.apps.sweeps import (
+    STATUSES,
+    JobRecord,
+    expected_jobs,
+    gather,
+    job_dirs,
+    read_csv,
+    swept_keys,
+    to_float,
+)
 from exoplore.config import check
 from exoplore.tables import write_rows
 
@@ -127,6 +138,7 @@ def build_report(
     add_selection(records, len(sweep_list) == 1, v_real, out, files, skipped)
     add_optima(records, keys, figures, out, files, skipped)
     add_hei(records, keys, figures, out, files, skipped)
+    add_exo_landscape(records, figures, out, files, skipped)
 
     doc = report_doc(records, sweep_list, missing_sweeps, keys, files, skipped)
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
@@ -196,6 +208,65 @@ def add_hei(
         files["hei_vs_speed"] = str(plot_hei_vs_speed(hei, out / "hei_vs_speed.png")["png"])
     elif not hei:
         skipped["hei_vs_speed"] = "no job has valid rollouts in measures.csv (rollout.py)"
+
+
+def has_exo_grid(rows: Sequence[dict[str, str]]) -> bool:
+    """A kappa = 0 row and a kappa > 0 row at one gait (stride_ratio, cadence_ratio, severity)."""
+    with_kappa: dict[tuple[str, ...], set[bool]] = {}
+    for row in rows:
+        kappa = to_float(row.get("kappa"))
+        if not math.isfinite(kappa):
+            continue
+        gait = tuple(str(to_float(row.get(k))) for k in ("stride_ratio", "cadence_ratio", "severity"))
+        with_kappa.setdefault(gait, set()).add(kappa > 0)
+    return any(len(kinds) == 2 for kinds in with_kappa.values())
+
+
+def add_exo_landscape(
+    records: Sequence[JobRecord],
+    figures: bool,
+    out: Path,
+    files: dict[str, str],
+    skipped: dict[str, str],
+) -> None:
+    """CoT change against each job's own kappa = 0 row over (kappa, delay), averaged over the
+    rollout.py jobs that have such a grid (exoplore/analysis/exo_landscape.py). A job whose
+    measures.csv is malformed is left out and listed under ``skipped``."""
+    tables, sources = [], []
+    for r in records:
+        path = r.file("measures.csv")
+        rows = read_csv(path) if path is not None else []
+        if not has_exo_grid(rows):
+            continue
+        try:
+            exo_landscape([rows])
+        except ValueError as err:
+            skipped[f"exo_landscape:{r.sweep}/{r.job}"] = str(err)
+            continue
+        tables.append(rows)
+        sources.append(r)
+    if not tables:
+        skipped["exo_landscape"] = (
+            "no job has a measures.csv with a kappa = 0 row and a kappa > 0 row at the same gait "
+            "(rollout.py samples=[{kappa: 0, ...}, {kappa: 8, ...}])"
+        )
+        return
+    generators = {
+        str(OmegaConf.select(r.config, "generator", default="")) for r in sources if r.config is not None
+    }
+    if len(generators) > 1:
+        log.warning(
+            "exo_landscape pools the rollouts of %d generators: %s", len(generators), sorted(generators)
+        )
+    rows = exo_landscape(tables)
+    if not rows:
+        skipped["exo_landscape"] = "no valid kappa > 0 rollout with a valid kappa = 0 rollout of its job"
+        return
+    if figures:  # the PNG and, beside it, the same table
+        paths = plot_exo_landscape(rows, out / "exo_landscape.png")
+        files["exo_landscape"], files["exo_landscape_png"] = str(paths["csv"]), str(paths["png"])
+    else:
+        files["exo_landscape"] = str(write_rows(out / "exo_landscape.csv", rows))
 
 
 def report_doc(
