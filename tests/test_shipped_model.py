@@ -54,9 +54,12 @@ def test_exo_generator_is_the_fine_tuned_walker_and_matches_its_card():
         assert int(value) in numbers, value
 
 
-@pytest.mark.skipif(not any((MODEL / "resume").glob("ckpt_*.pt")), reason="no resume checkpoint shipped")
-def test_resume_checkpoint_continues_the_export():
-    (ckpt,) = sorted((MODEL / "resume").glob("ckpt_*.pt"))
+@pytest.mark.parametrize("model", [MODEL, GEMS], ids=lambda p: p.name)
+def test_resume_checkpoint_continues_the_export(model):
+    if not any((model / "resume").glob("ckpt_*.pt")):
+        pytest.skip(f"{model.name}: no resume checkpoint shipped")
+    (ckpt,) = sorted((model / "resume").glob("ckpt_*.pt"))  # one, replaced at each export
     state, step = read_checkpoint(ckpt)
-    gen = load_generator(MODEL / "generator.pt")
+    gen = load_generator(model / "generator.pt")
     assert step == gen.meta["iteration"] == state["iteration"]
+    assert state["frames"] == gen.meta["frames"]
