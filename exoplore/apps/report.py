@@ -48,7 +48,6 @@ from exoplore.apps.sweeps import (
     job_dirs,
     read_csv,
     swept_keys,
-    to_float,
 )
 from exoplore.config import check
 from exoplore.tables import write_rows
@@ -210,18 +209,6 @@ def add_hei(
         skipped["hei_vs_speed"] = "no job has valid rollouts in measures.csv (rollout.py)"
 
 
-def has_exo_grid(rows: Sequence[dict[str, str]]) -> bool:
-    """A kappa = 0 row and a kappa > 0 row at one gait (stride_ratio, cadence_ratio, severity)."""
-    with_kappa: dict[tuple[str, ...], set[bool]] = {}
-    for row in rows:
-        kappa = to_float(row.get("kappa"))
-        if not math.isfinite(kappa):
-            continue
-        gait = tuple(str(to_float(row.get(k))) for k in ("stride_ratio", "cadence_ratio", "severity"))
-        with_kappa.setdefault(gait, set()).add(kappa > 0)
-    return any(len(kinds) == 2 for kinds in with_kappa.values())
-
-
 def add_exo_landscape(
     records: Sequence[JobRecord],
     figures: bool,
@@ -236,10 +223,9 @@ def add_exo_landscape(
     for r in records:
         path = r.file("measures.csv")
         rows = read_csv(path) if path is not None else []
-        if not has_exo_grid(rows):
-            continue
         try:
-            exo_landscape([rows])
+            if not exo_landscape([rows]):  # no valid kappa = 0 and kappa > 0 rows at one gait
+                continue
         except ValueError as err:
             skipped[f"exo_landscape:{r.sweep}/{r.job}"] = str(err)
             continue
@@ -258,10 +244,7 @@ def add_exo_landscape(
         log.warning(
             "exo_landscape pools the rollouts of %d generators: %s", len(generators), sorted(generators)
         )
-    rows = exo_landscape(tables)
-    if not rows:
-        skipped["exo_landscape"] = "no valid kappa > 0 rollout with a valid kappa = 0 rollout of its job"
-        return
+    rows = exo_landscape(tables)  # not empty: each table alone gives rows
     if figures:  # the PNG and, beside it, the same table
         paths = plot_exo_landscape(rows, out / "exo_landscape.png")
         files["exo_landscape"], files["exo_landscape_png"] = str(paths["csv"]), str(paths["png"])
