@@ -43,8 +43,10 @@ speeds:                          # M = 16 target speeds [m/s]: {start, stop, num
   num: 16
 gait: free                       # free: stride & cadence optimised under stride*cadence*1.34/1.1 = v
 conditions: {}                   # fixed non-control inputs of the surrogate, e.g. {severity: 0.2}
-lambda_1: 0.01                   # |kappa| / 21 Nm per speed
-lambda_2: 0.05                   # speed-to-speed jumps of kappa/21 Nm and dt/0.5 s
+# The objective's CoT term is divided by the dataset's median CoT, so both lambdas are fractions
+# of a typical CoT: lambda_1 = 0.01 asks a full-range gain to save > 1% (objective.py docstring).
+lambda_1: 0.01                   # |kappa| / (kappa box width, 21 Nm) per speed
+lambda_2: 0.05                   # speed-to-speed jumps of kappa and dt over their box widths
 
 figure:
   speed: 1.0                     # landscape panels at this speed [m/s]

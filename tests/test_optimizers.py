@@ -82,12 +82,22 @@ def test_objective_value_by_hand():
     assert float(obj.value(torch.as_tensor(z))) == pytest.approx(expected, rel=1e-12)
 
 
-def test_lambda_1_shifts_the_gain_by_the_analytic_amount():
-    """Per speed a((k - k*)/21)^2 + lambda_1 k/21 is minimal at k* - lambda_1 * 21 / (2a)."""
+@pytest.mark.parametrize("cot_scale", [1.0, 0.5])
+def test_lambda_1_shifts_the_gain_by_the_analytic_amount(cot_scale):
+    """Per speed (a/s)((k - k*)/21)^2 + lambda_1 k/21 is minimal at k* - lambda_1 * s * 21 / (2a):
+    the CoT term in units of ``cot_scale`` s, the lambdas unchanged."""
     land = SyntheticLandscape(kappa_curvature=2.0)
-    obj = SpeedSweepObjective(land.module(), SPEEDS, DEFAULT_BOUNDS, lambda_1=0.1)
+    obj = SpeedSweepObjective(land.module(), SPEEDS, DEFAULT_BOUNDS, lambda_1=0.1, cot_scale=cot_scale)
     res = OPTIMIZERS.get("slsqp")(n_starts=2)(obj)
-    np.testing.assert_allclose(res.kappa, land.kappa_star(SPEEDS) - 0.1 * 21 / (2 * 2.0), atol=0.02)
+    expected = land.kappa_star(SPEEDS) - 0.1 * cot_scale * 21 / (2 * 2.0)
+    np.testing.assert_allclose(res.kappa, expected, atol=0.02)
+
+
+@pytest.mark.parametrize("cot_scale", [0.0, -1.0, float("nan")])
+def test_a_cot_scale_that_is_not_a_positive_number_is_refused(cot_scale):
+    land = SyntheticLandscape()
+    with pytest.raises(ValueError, match="cot_scale"):
+        SpeedSweepObjective(land.module(), SPEEDS, DEFAULT_BOUNDS, cot_scale=cot_scale)
 
 
 class TwoWells(nn.Module):

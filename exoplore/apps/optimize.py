@@ -276,6 +276,7 @@ def optimise(model: torch.nn.Module, data: CoTDataset, speeds: np.ndarray, cfg: 
         lambda_1=float(cfg["lambda_1"]),
         lambda_2=float(cfg["lambda_2"]),
         gait=cfg["gait"],
+        cot_scale=data.typical_cot,
         conditions=dict(cfg.get("conditions") or {}),
     )
     res = build(OPTIMIZERS, cfg["optimizer"])(obj)
@@ -401,6 +402,7 @@ def write_summary(main: FitResult, result: SpeedSweepResult, data: CoTDataset, o
         "fit_s": main.wall_s,
         "optimizer": result.optimizer,
         "objective": result.objective,
+        "cot_scale": data.typical_cot,  # the objective's CoT unit (the lambdas are fractions of it)
         "optimize_s": result.wall_s,
         "tv_kappa": total_variation(result.kappa),
         "tv_delay": total_variation(result.delay),

@@ -185,6 +185,7 @@ def optimal_gain_curve(
             lambda_1=float(cfg["lambda_1"]),
             lambda_2=float(cfg["lambda_2"]),
             gait=cfg["gait"],
+            cot_scale=data.typical_cot,
             conditions={SEVERITY: float(s)},
         )
         res = optimiser(obj)

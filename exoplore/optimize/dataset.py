@@ -259,6 +259,11 @@ class CoTDataset:
     def speed(self) -> np.ndarray:
         return self.columns[SPEED]
 
+    @property
+    def typical_cot(self) -> float:
+        """The median CoT: the unit of the optimiser's CoT term (``SpeedSweepObjective(cot_scale=)``)."""
+        return float(np.median(self.cot))
+
 
 def concat_npz(paths: Sequence[Path]) -> dict[str, np.ndarray]:
     """Column-wise concatenation of the arrays of several ``.npz`` files (shards, status files)."""

@@ -1,6 +1,6 @@
 """Objective across M target speeds (paper Appendix "Optimizing exoskeleton with surrogate").
 
-    L = sum_n y_hat(g_n; kappa_n, dt_n) + lambda_1 sum_n |kappa_n|
+    L = sum_n y_hat(g_n; kappa_n, dt_n) / s + lambda_1 sum_n |kappa_n|
         + lambda_2 sum_{n<M} (|kappa_{n+1} - kappa_n| + |dt_{n+1} - dt_n|)
 
 Conventions (ours, where the paper is silent):
@@ -11,8 +11,10 @@ Conventions (ours, where the paper is silent):
   do). Variables per speed: ``[stride_ratio, cadence_ratio, kappa, delay]``. With
   ``gait="fixed"`` the gait per speed is given and only ``[kappa, delay]`` are free.
 * The regularisers act on kappa and delay divided by their box widths (21 Nm, 0.5 s), so one
-  lambda weighs a full-range jump in gain and in delay alike and lambdas are unit-free; y_hat
-  stays in CoT units.
+  lambda weighs a full-range jump in gain and in delay alike; the CoT is divided by a typical
+  CoT ``s`` (``cot_scale``; the apps pass the dataset's median), so the lambdas are fractions
+  of it: lambda_1 = 0.01 asks a full-range gain to save more than 1% of the CoT. (With y_hat
+  in the generator's alpha-beta units, ~0.03, an unscaled lambda_1 = 0.01 demanded a third.)
 * ``|x|`` is replaced by ``sqrt(x^2 + eps^2) - eps`` (eps = 1e-3 in those width units): smooth,
   so SLSQP/trust-constr/Adam get a gradient everywhere, and within ``eps`` of ``|x|``.
 * Extra surrogate inputs that are conditions, not controls (pathology ``severity``), are held
@@ -60,12 +62,15 @@ class SpeedSweepObjective:
         cadence_ratio: Sequence[float] | None = None,
         conditions: Mapping[str, float] | None = None,
         abs_eps: float = 1e-3,
+        cot_scale: float = 1.0,
     ) -> None:
         if gait not in GAIT_MODES:
             raise ValueError(f"gait={gait!r} is not allowed; allowed: {', '.join(GAIT_MODES)}")
         for key, val in (("lambda_1", lambda_1), ("lambda_2", lambda_2), ("abs_eps", abs_eps)):
             if not (isinstance(val, (int, float)) and val >= 0):
                 raise ValueError(f"{key}={val!r} is not allowed; need a number >= 0")
+        if not (isinstance(cot_scale, (int, float)) and np.isfinite(cot_scale) and cot_scale > 0):
+            raise ValueError(f"cot_scale={cot_scale!r} is not allowed; need a finite typical CoT > 0")
         self.speeds = np.asarray(speeds, dtype=np.float64).reshape(-1)
         if self.speeds.size < 1:
             raise ValueError("speeds is empty; need at least one target speed")
@@ -76,6 +81,7 @@ class SpeedSweepObjective:
             float(lambda_2),
             abs_eps,
         )
+        self.cot_scale = float(cot_scale)
         tensors = [*model.parameters(), *model.buffers()]
         if all(t.dtype == torch.float64 for t in tensors):
             self.model = model.eval()  # already float64 (the GP): no copy needed
@@ -147,13 +153,19 @@ class SpeedSweepObjective:
         ]
         return self.model(torch.stack(cols, dim=-1))
 
+    def per_speed(self, z: torch.Tensor) -> torch.Tensor:
+        """The terms of one speed alone, ``y_hat / s + lambda_1 |kappa|``, shape ``(..., M)``."""
+        z = self._t(z)
+        cost = self.cot(z) / self.cot_scale
+        if self.lambda_1:
+            cost = cost + self.lambda_1 * smooth_abs(z[..., -2] / self.kappa_width, self.abs_eps)
+        return cost
+
     def value(self, z: torch.Tensor) -> torch.Tensor:
         """Objective per start, shape ``(...)``."""
         z = self._t(z)
         kappa, delay = z[..., -2] / self.kappa_width, z[..., -1] / self.delay_width
-        total = self.cot(z).sum(-1)
-        if self.lambda_1:
-            total = total + self.lambda_1 * smooth_abs(kappa, self.abs_eps).sum(-1)
+        total = self.per_speed(z).sum(-1)
         if self.lambda_2 and self.n_speeds > 1:
             jumps = smooth_abs(kappa.diff(dim=-1), self.abs_eps) + smooth_abs(
                 delay.diff(dim=-1), self.abs_eps

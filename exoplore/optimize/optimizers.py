@@ -27,7 +27,7 @@ import torch
 from scipy.optimize import BFGS, Bounds, NonlinearConstraint, minimize
 from scipy.stats import qmc
 
-from exoplore.optimize.objective import SpeedSweepObjective, smooth_abs
+from exoplore.optimize.objective import SpeedSweepObjective
 from exoplore.registry import Registry
 
 log = logging.getLogger(__name__)
@@ -118,7 +118,7 @@ def _unit_starts(
 
 
 def decoupled_grid_start(obj: SpeedSweepObjective, points: int = 11) -> np.ndarray:
-    """``(M, n_unit)``: per speed, the grid point with the lowest CoT + lambda_1 |kappa| term."""
+    """``(M, n_unit)``: per speed, the grid point with the lowest CoT + lambda_1 |kappa| terms."""
     axes = [np.linspace(0, 1, points)] * (obj.n_unit - 2) + [
         np.linspace(0, 1, 2 * points - 1),
         np.linspace(0, 1, points),
@@ -126,10 +126,7 @@ def decoupled_grid_start(obj: SpeedSweepObjective, points: int = 11) -> np.ndarr
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, obj.n_unit)  # (G, n_unit)
     u = torch.as_tensor(np.repeat(grid[:, None, :], obj.n_speeds, axis=1))  # (G, M, n_unit)
     with torch.no_grad():
-        z = obj.from_unit(u)
-        per_speed = obj.cot(z)
-        if obj.lambda_1:
-            per_speed = per_speed + obj.lambda_1 * smooth_abs(z[..., -2] / obj.kappa_width, obj.abs_eps)
+        per_speed = obj.per_speed(obj.from_unit(u))
     return grid[per_speed.argmin(0).numpy()]
 
 
