@@ -241,8 +241,10 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
         "optimum_vs_speed.csv",
         "surrogate.pt",
         "summary.json",
+        "raw_exo_effect.csv",
     ):
         assert (tmp_path / name).is_file(), name
+    assert len(summary["raw_exo_effect"]) == 4  # the surrogate-free check, one row per delay bin
     table = np.genfromtxt(tmp_path / "optimum.csv", delimiter=",", names=True)
     assert table.size == 16 and np.all((table["kappa"] >= 0) & (table["kappa"] <= 21))
     np.testing.assert_allclose(table["speed"], np.linspace(0.6, 1.5, 16), atol=1e-6)

@@ -229,6 +229,35 @@ def log_dataset(data: CoTDataset, path: Any) -> None:
     )
 
 
+RAW_EFFECT_BINS = 4  # delay bins of the surrogate-free exo-effect check
+
+
+def raw_exo_effect(data: CoTDataset, out_dir: Path) -> list[dict[str, float]]:
+    """The exo's effect per delay bin straight from the samples (exoplore/optimize/raw_effect.py),
+    written to ``raw_exo_effect.csv`` and logged: what the surrogate's (kappa, delay) slopes
+    should agree with."""
+    from exoplore.optimize.lhs import Box
+    from exoplore.optimize.raw_effect import exo_effect_by_delay
+    from exoplore.tables import write_rows
+
+    box = Box.from_mapping(data.spec.bounds)
+    lo, hi = box.interval("delay")
+    rows = exo_effect_by_delay(
+        data.columns, np.linspace(lo, hi, RAW_EFFECT_BINS + 1), box.interval("kappa")[1]
+    )
+    write_rows(out_dir / "raw_exo_effect.csv", rows)
+    for r in rows:
+        log.info(
+            "raw data, delay [%.3g, %.3g) s (%d samples): CoT %+.1f +- %.1f %% (2 SE) at the full gain",
+            r["delay_lo"],
+            r["delay_hi"],
+            r["n"],
+            r["change_pct"],
+            2 * r["change_se_pct"],
+        )
+    return rows
+
+
 def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
     res = fit_cot_surrogate(data, cfg, fit_cfg)
     log.info(
@@ -312,13 +341,14 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
         except ValueError as err:
             raise ConfigError(str(err)) from None
     log_dataset(data, cfg["dataset"]["path"])
+    raw_effect = raw_exo_effect(data, out_dir)
 
     main = fit(data, cfg, fit_cfg)
     save_fit(main, data, cfg, fit_cfg, out_dir / "surrogate.pt")
     result = optimise(main.model, data, speeds, cfg)
     result.to_csv(out_dir / "optimum.csv")
     write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
-    return write_summary(main, result, data, out_dir)
+    return write_summary(main, result, data, out_dir, raw_effect)
 
 
 def save_fit(main: FitResult, data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig, path: Path) -> None:
@@ -390,7 +420,9 @@ def write_figures(
     plot_optimum_vs_speed(runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed.csv")
 
 
-def write_summary(main: FitResult, result: SpeedSweepResult, data: CoTDataset, out_dir: Path) -> dict:
+def write_summary(
+    main: FitResult, result: SpeedSweepResult, data: CoTDataset, out_dir: Path, raw_effect: list[dict]
+) -> dict:
     from exoplore.optimize.optimizers import total_variation
 
     summary = {
@@ -406,6 +438,7 @@ def write_summary(main: FitResult, result: SpeedSweepResult, data: CoTDataset, o
         "optimize_s": result.wall_s,
         "tv_kappa": total_variation(result.kappa),
         "tv_delay": total_variation(result.delay),
+        "raw_exo_effect": raw_effect,
         "files": sorted(p.name for p in out_dir.iterdir() if p.is_file()),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
