@@ -48,6 +48,8 @@ conditions: {}                   # fixed non-control inputs of the surrogate, e.
 lambda_1: 0.01                   # |kappa| / (kappa box width, 21 Nm) per speed
 lambda_2: 0.05                   # speed-to-speed jumps of kappa and dt over their box widths
 
+check_landscape: []             # exo_landscape.csv files of report.py (rollouts at fixed gaits): the
+                                 #   surrogate's CoT change vs theirs -> surrogate_vs_direct.csv|png
 figure:
   speed: 1.0                     # landscape panels at this speed [m/s]
   speed_tol: 0.05                # raw-data panel: samples within this many m/s

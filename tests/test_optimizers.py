@@ -218,10 +218,16 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     from exoplore.optimize.surrogate import load_surrogate
 
     conf_dir = str(Path(__file__).resolve().parents[1] / "conf")
+    landscape = tmp_path / "exo_landscape.csv"  # two measured cells, as report.py writes them
+    landscape.write_text(
+        "stride_ratio,cadence_ratio,kappa,delay,cot_change_pct_mean,cot_change_pct_se\n"
+        "1.0,1.0,10,0.0,-3.0,0.4\n1.0,1.0,10,0.3,4.0,0.4\n"
+    )
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3"):
         cfg = compose(
             "optimize",
             overrides=[
+                f"check_landscape=[{landscape}]",
                 "dataset.path=synthetic",
                 "dataset.synthetic.n_samples=1500",
                 "surrogate.epochs=40",
@@ -242,8 +248,11 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
         "surrogate.pt",
         "summary.json",
         "raw_exo_effect.csv",
+        "surrogate_vs_direct.csv",
+        "surrogate_vs_direct.png",
     ):
         assert (tmp_path / name).is_file(), name
+    assert summary["landscape_check"]["n_cells"] == 2  # both cells lie in the synthetic box
     assert len(summary["raw_exo_effect"]) == 4  # the surrogate-free check, one row per delay bin
     table = np.genfromtxt(tmp_path / "optimum.csv", delimiter=",", names=True)
     assert table.size == 16 and np.all((table["kappa"] >= 0) & (table["kappa"] <= 21))

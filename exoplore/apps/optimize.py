@@ -26,6 +26,7 @@ from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
 from exoplore.config import ConfigError, check, check_seed
+from exoplore.optimize.landscape_check import read_landscape
 from exoplore.optimize.speed import SPEED_PER_RATIO, stride_interval
 from exoplore.registry import build
 
@@ -92,6 +93,7 @@ class OptimizeAppConfig(CommonSchema):
     speeds: Any = field(default_factory=lambda: {"start": 0.6, "stop": 1.5, "num": 16})
     conditions: dict[str, float] = field(default_factory=dict)
     figure: FigureSchema = field(default_factory=FigureSchema)
+    check_landscape: list[str] = field(default_factory=list)  # exo_landscape.csv files (report.py)
 
 
 def parse_speeds(spec: Any) -> np.ndarray:
@@ -116,6 +118,8 @@ def check_settings(cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
     for key in ("lambda_1", "lambda_2"):
         if float(cfg[key]) < 0:
             raise ValueError(f"{key}={cfg[key]!r} is not allowed; need >= 0")
+    for path in cfg.get("check_landscape") or []:
+        read_landscape(path)  # a missing or malformed file fails now, not after the fit
     return speeds, check_fit(cfg)
 
 
@@ -348,7 +352,33 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
     result = optimise(main.model, data, speeds, cfg)
     result.to_csv(out_dir / "optimum.csv")
     write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
-    return write_summary(main, result, data, out_dir, raw_effect)
+    check = check_against_landscapes(main.model, data, cfg, out_dir)
+    return write_summary(main, result, data, out_dir, raw_effect, check)
+
+
+def check_against_landscapes(model, data: CoTDataset, cfg: Mapping, out_dir: Path) -> dict | None:
+    """``check_landscape``: the surrogate's CoT change against the rollouts' direct one
+    (exoplore/optimize/landscape_check.py), as surrogate_vs_direct.csv|png; None without files."""
+    from exoplore.optimize.landscape_check import agreement, compare_with_landscape, plot_comparison
+    from exoplore.tables import write_rows
+
+    paths = cfg.get("check_landscape") or []
+    if not paths:
+        return None
+    cells = [row for path in paths for row in read_landscape(path)]
+    rows = compare_with_landscape(model, cells, data.spec.bounds, cfg.get("conditions"))
+    write_rows(out_dir / "surrogate_vs_direct.csv", rows)
+    plot_comparison(rows, out_dir / "surrogate_vs_direct.png")
+    summary = agreement(rows)
+    log.info(
+        "surrogate vs the direct landscape, %d cells in the box: RMS difference %.2f points, r = %.2f, "
+        "same sign %.0f%%",
+        summary["n_cells"],
+        summary["rms_diff_pct"],
+        summary["pearson_r"],
+        100 * summary["same_sign"],
+    )
+    return summary
 
 
 def save_fit(main: FitResult, data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig, path: Path) -> None:
@@ -421,7 +451,12 @@ def write_figures(
 
 
 def write_summary(
-    main: FitResult, result: SpeedSweepResult, data: CoTDataset, out_dir: Path, raw_effect: list[dict]
+    main: FitResult,
+    result: SpeedSweepResult,
+    data: CoTDataset,
+    out_dir: Path,
+    raw_effect: list[dict],
+    landscape_check: dict | None = None,
 ) -> dict:
     from exoplore.optimize.optimizers import total_variation
 
@@ -439,6 +474,7 @@ def write_summary(
         "tv_kappa": total_variation(result.kappa),
         "tv_delay": total_variation(result.delay),
         "raw_exo_effect": raw_effect,
+        "landscape_check": landscape_check,
         "files": sorted(p.name for p in out_dir.iterdir() if p.is_file()),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
