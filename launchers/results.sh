@@ -17,8 +17,14 @@
 #              (rollout.phase0 = 0.0,0.2,...,0.8; --quick: kappa {0,8} x delay {0.1,0.3}, 2 phases)
 #   exo_grid_report  report.py on exo_grid: exo_landscape.png|csv, the CoT change vs kappa = 0
 #              averaged over the phases (+- SE; single cells move ~0.5 % from trajectory chaos)
-#   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay)
-#   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds
+#   exo_gaits  the same at four other gaits (0.73-1.51 m/s): kappa {8,16} N m x delay {0,0.05,0.1} s
+#              plus kappa = 0 per gait (--quick: two gaits, kappa 8, delay 0)
+#   exo_gaits_report  report.py on exo_gaits: exo_gaits_landscape.png|csv
+#   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay), delay
+#              0-0.2 s (RESULTS_DELAY_MAX; the paper's box goes to 0.5 s, where this generator's
+#              assistance only costs: docs/results.md sec. 4)
+#   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds, the surrogate checked
+#              against the exo_grid and exo_gaits landscapes (surrogate_vs_direct.png)
 #   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
 #   publish    copy the figures and tables into docs/figures/results/
 
@@ -31,22 +37,28 @@ GEMS=models/healthy_gems/generator.pt
 GRID=('grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]' 'grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]')
 JOULES=('groups_from_app=[mee]' mee=umberger2010)
 N_SAMPLES="${RESULTS_SAMPLES:-1536}"
+DELAY_MAX="${RESULTS_DELAY_MAX:-0.2}"
+[[ "$DELAY_MAX" =~ ^[0-9]*\.?[0-9]+$ ]] || die "RESULTS_DELAY_MAX='$DELAY_MAX' is not allowed; need seconds like 0.2"
 CYCLES="${RESULTS_CYCLES:-2,5}"
 [[ "$CYCLES" =~ ^[0-9]+,[1-9][0-9]*$ ]] || die "RESULTS_CYCLES='$CYCLES' is not allowed; need SKIP,KEEP like 5,10"
 SKIP_TIME=2.0
 [[ "$CYCLES" == 5,10 ]] && SKIP_TIME=3.0  # the paper's filter also drops the first 3 s
 SAMPLE=("rollout.skip_time=$SKIP_TIME" "rollout.skip_cycles=${CYCLES%,*}" "rollout.n_cycles=${CYCLES#*,}"
         rollout.extra_cycles=1)
+BOX=("bounds.delay=[0,$DELAY_MAX]")
 FIT=()
 EXO_KAPPAS=(4 8 12 16 21)  # N m, each with every delay, plus one kappa = 0 row (the baseline)
 EXO_DELAYS=(0 0.1 0.2 0.3 0.4 0.5)  # s
 EXO_PHASES=0.0,0.2,0.4,0.6,0.8
+GAITS=("0.7 0.9" "0.85 1.0" "1.15 1.1" "1.2 0.75")  # (stride, cadence) ratios away from the reference
+GAIT_KAPPAS=(8 16) GAIT_DELAYS=(0 0.05 0.1)
 if ((QUICK)); then
     GRID=('grid.stride_ratio=[0.85,1.15]' 'grid.cadence_ratio=[0.9,1.1]')
     N_SAMPLES=64
     SAMPLE=(rollout.skip_time=1.0 rollout.skip_cycles=1 rollout.n_cycles=3 rollout.extra_cycles=1)
     FIT=(surrogate.epochs=300 surrogate.patience=100 optimizer.n_starts=2)
     EXO_KAPPAS=(8) EXO_DELAYS=(0.1 0.3) EXO_PHASES=0.0,0.5
+    GAITS=("0.7 0.9" "1.15 1.1") GAIT_KAPPAS=(8) GAIT_DELAYS=(0)
 fi
 GIF=(video.enabled=true video.format=gif video.max_seconds=5 video.fps=12 video.width=320
      video.height=240 video.distance=3.0)
@@ -60,6 +72,27 @@ for k in "${EXO_KAPPAS[@]}"; do
 done
 EXO_GRID="${EXO_GRID%,}]"
 EXO_N=$((1 + ${#EXO_KAPPAS[@]} * ${#EXO_DELAYS[@]}))  # one sim per sample
+EXO_GAITS="samples=["
+for g in "${GAITS[@]}"; do
+    read -r stride cadence <<<"$g"
+    EXO_GAITS+="{stride_ratio: $stride, cadence_ratio: $cadence, kappa: 0, delay: 0},"
+    for k in "${GAIT_KAPPAS[@]}"; do
+        for d in "${GAIT_DELAYS[@]}"; do
+            EXO_GAITS+=" {stride_ratio: $stride, cadence_ratio: $cadence, kappa: $k, delay: $d},"
+        done
+    done
+done
+EXO_GAITS="${EXO_GAITS%,}]"
+EXO_GAITS_N=$((${#GAITS[@]} * (1 + ${#GAIT_KAPPAS[@]} * ${#GAIT_DELAYS[@]})))
+# the direct landscapes the surrogate is checked against: those the exo stages have written by
+# the time optimize runs (all of them in a dry run)
+landscapes() {
+    local files=() f
+    for f in "$(stage_dir exo_grid_report)/exo_landscape.csv" "$(stage_dir exo_gaits_report)/exo_landscape.csv"; do
+        if ((DRY_RUN)) || [[ -f "$f" ]]; then files+=("$f"); fi
+    done
+    echo "check_landscape=[$(join "${files[@]}")]"
+}
 
 single pws pws.py "generator=$HEALTHY" "${GRID[@]}" "${JOULES[@]}" env.num_envs=25
 single pws_paper pws.py "generator=$HEALTHY" "${GRID[@]}" env.num_envs=25
@@ -71,10 +104,14 @@ single exo_check rollout.py "generator=$GEMS" "$EXO_SAMPLES" env.num_envs=7 figu
 multirun exo_grid rollout.py "generator=$GEMS" "$EXO_GRID" "rollout.phase0=$EXO_PHASES" "env.num_envs=$EXO_N" \
     figures=false video.enabled=false
 single exo_grid_report report.py "sweeps=$(stage_dir exo_grid)"
+multirun exo_gaits rollout.py "generator=$GEMS" "$EXO_GAITS" "rollout.phase0=$EXO_PHASES" "env.num_envs=$EXO_GAITS_N" \
+    figures=false video.enabled=false
+single exo_gaits_report report.py "sweeps=$(stage_dir exo_gaits)"
 single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \
-    "dataset_dir=$(stage_dir sample)/dataset" "${SAMPLE[@]}"
-single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "${FIT[@]}"
-single optimize_free optimize.py "dataset.path=$(stage_dir sample)/dataset" lambda_1=0 'figure.lambda_grads=[]' "${FIT[@]}"
+    "dataset_dir=$(stage_dir sample)/dataset" "${BOX[@]}" "${SAMPLE[@]}"
+single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "$(landscapes)" "${FIT[@]}"
+single optimize_free optimize.py "dataset.path=$(stage_dir sample)/dataset" lambda_1=0 'figure.lambda_grads=[]' \
+    "$(landscapes)" "${FIT[@]}"
 
 if want_stage publish; then
     DEST=docs/figures/results
@@ -97,8 +134,11 @@ if want_stage publish; then
         done
         copy validate video_0.gif walker.gif
         copy exo_check measures.csv exo_check_measures.csv
-        for f in exo_landscape.png exo_landscape.csv; do copy exo_grid_report "$f" "$f"; done
-        for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv; do
+        for f in exo_landscape.png exo_landscape.csv; do
+            copy exo_grid_report "$f" "$f"
+            copy exo_gaits_report "$f" "exo_gaits_${f#exo_}"
+        done
+        for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv raw_exo_effect.csv surrogate_vs_direct.csv; do
             copy optimize "$f" "optimize_${f}"
             copy optimize_free "$f" "optimize_free_${f}"
         done

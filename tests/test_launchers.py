@@ -341,12 +341,14 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
         "exo_check",
         "exo_grid",
         "exo_grid_report",
+        "exo_gaits",
+        "exo_gaits_report",
         "sample",
         "optimize",
         "optimize_free",
     ]
     for name, cmd in stages.items():
-        assert ("-m" in cmd) == (name == "exo_grid"), cmd
+        assert ("-m" in cmd) == (name in ("exo_grid", "exo_gaits")), cmd
         jobs = expand(cmd) if "-m" in cmd else [cmd[2:]]
         for job in jobs:
             cfg = compose_job(cmd[1], job)
@@ -378,6 +380,20 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     free = overrides_of(stages["optimize_free"])
     assert optimize["dataset.path"] == sample["dataset_dir"] == free["dataset.path"]
     assert free["lambda_1"] == "0"
+    assert sample["bounds.delay"] == "[0,0.2]"  # where this generator's assistance is (docs/results.md)
+    gaits = overrides_of(stages["exo_gaits"])
+    gait_samples = compose_job("rollout.py", expand(stages["exo_gaits"])[0]).samples
+    assert int(gaits["env.num_envs"]) == len(gait_samples) == (4 if flags else 28)
+    assert len({(s.stride_ratio, s.cadence_ratio) for s in gait_samples if s.kappa == 0}) == (
+        2 if flags else 4
+    )
+    assert overrides_of(stages["exo_gaits_report"])["sweeps"] == gaits["hydra.sweep.dir"]
+    reports = [
+        f"{overrides_of(stages[r])['hydra.run.dir']}/exo_landscape.csv"
+        for r in ("exo_grid_report", "exo_gaits_report")
+    ]
+    for opt in (optimize, free):  # the surrogate checked against both direct landscapes
+        assert opt["check_landscape"] == f"[{','.join(reports)}]"
     gems = "models/healthy_gems/generator.pt"
     assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == gems
     assert lines[-1][0] == "copy"  # the publish stage, described in a dry run

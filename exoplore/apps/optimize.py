@@ -118,8 +118,6 @@ def check_settings(cfg: Mapping) -> tuple[np.ndarray, FitConfig]:
     for key in ("lambda_1", "lambda_2"):
         if float(cfg[key]) < 0:
             raise ValueError(f"{key}={cfg[key]!r} is not allowed; need >= 0")
-    for path in cfg.get("check_landscape") or []:
-        read_landscape(path)  # a missing or malformed file fails now, not after the fit
     return speeds, check_fit(cfg)
 
 
@@ -182,10 +180,13 @@ def check_speeds(speeds: Any, bounds: Mapping, key: str = "speeds") -> None:
 
 
 def check_inputs(cfg: Mapping) -> Checked:
-    """Every setting, then the dataset, before any work (the synthetic one is made by the work)."""
+    """Every setting, then the input files (the landscapes to check against, the dataset) before
+    any work (the synthetic dataset is made by the work)."""
     from exoplore.optimize.lhs import DEFAULT_BOUNDS
 
     speeds, fit_cfg = check_settings(cfg)
+    for landscape in cfg.get("check_landscape") or []:
+        read_landscape(landscape)  # a missing or malformed file fails now, not after the fit
     path = cfg["dataset"]["path"]
     if path == "synthetic":
         check_speeds(speeds, DEFAULT_BOUNDS)
