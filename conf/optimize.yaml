@@ -18,6 +18,7 @@ dataset:
 surrogate:
   hidden: [256, 256]
   activations: [gelu, tanh]      # one per hidden layer (impl: GELU then Tanh)
+  target: cot                    # cot (paper) | log_cot: fit log CoT, so relative effects weigh alike at every gait
   epochs: 10000                  # paper: 1e4 full-batch epochs (GPU); on CPU use fewer or minibatches
   lr_init: 0.1
   lr_end: 5.0e-4

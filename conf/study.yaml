@@ -22,6 +22,7 @@ lambda_2: 0.05
 surrogate:                       # as optimize.yaml (paper settings; on CPU use fewer epochs)
   hidden: [256, 256]
   activations: [gelu, tanh]
+  target: cot
   epochs: 10000
   lr_init: 0.1
   lr_end: 5.0e-4

@@ -224,3 +224,38 @@ def test_exact_gp_fits_and_is_differentiable():
     with torch.no_grad():
         fd = (gp(xg[:1] + e) - gp(xg[:1] - e)) / (2 * h)
     assert float(xg.grad[0, 2]) == pytest.approx(float(fd), rel=1e-4, abs=1e-8)
+
+
+def test_a_log_cot_surrogate_fits_log_cot_and_predicts_cot(tmp_path):
+    """target=log_cot: the buffers hold log-CoT statistics, forward is exp of the network's
+    output, val_rmse is in CoT units, and the target survives a save/load."""
+    x, y = smooth_data(400)
+    y = np.exp(0.3 * (y - y.mean()) / y.std()) * 0.03  # a positive, CoT-like target
+    res = fit_surrogate(
+        x, y, NAMES, hidden=[32, 32], config=FitConfig(epochs=150, val_fraction=0.2), target="log_cot"
+    )
+    m = res.model
+    assert float(m.y_mean) == pytest.approx(np.log(y).mean(), abs=0.05)
+    xt = torch.as_tensor(x[:5], dtype=torch.float32)
+    manual = (m.net((xt - m.x_mean) / m.x_std).squeeze(-1) * m.y_std + m.y_mean).exp()
+    torch.testing.assert_close(m(xt), manual)
+    assert res.val_rmse < 0.5 * y.std()  # CoT units: comparable with the data's own spread
+    model, _ = load_surrogate(save_surrogate(m, tmp_path / "s.pt"))
+    assert model.target == "log_cot"
+    np.testing.assert_array_equal(model.predict(x[:20]), m.predict(x[:20]))
+    with pytest.raises(ValueError, match="every CoT > 0"):
+        fit_surrogate(x, y - 1.0, NAMES, config=FitConfig(epochs=1), target="log_cot")
+    with pytest.raises(ValueError, match="surrogate.target='log'"):
+        Surrogate(NAMES, target="log")
+
+
+def test_a_surrogate_saved_before_the_log_target_loads_as_a_cot_surrogate(tmp_path):
+    x, y = smooth_data(100)
+    res = fit_surrogate(x, y, NAMES, hidden=[8, 8], config=FitConfig(epochs=5))
+    path = save_surrogate(res.model, tmp_path / "s.pt")
+    payload = torch.load(path, weights_only=True)
+    del payload["target"]  # the older format had no such key
+    torch.save(payload, path)
+    model, _ = load_surrogate(path)
+    assert model.target == "cot"
+    np.testing.assert_array_equal(model.predict(x[:10]), res.model.predict(x[:10]))

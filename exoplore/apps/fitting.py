@@ -30,6 +30,7 @@ class SurrogateSchema:
 
     hidden: list[int] = field(default_factory=lambda: [256, 256])
     activations: list[str] = field(default_factory=lambda: ["gelu", "tanh"])
+    target: str = "cot"  # cot (paper) | log_cot
     epochs: int = 10_000
     lr_init: float = 0.1
     lr_end: float = 5e-4
@@ -93,8 +94,11 @@ def check_fit(cfg: Mapping) -> FitConfig:
     """The optimiser, then the surrogate's fit settings and loss, each built once to check it."""
     from exoplore.optimize.losses import SURROGATE_LOSSES
     from exoplore.optimize.optimizers import OPTIMIZERS
-    from exoplore.optimize.surrogate import fit_config_from
+    from exoplore.optimize.surrogate import TARGETS, fit_config_from
 
+    target = cfg["surrogate"].get("target", "cot")
+    if target not in TARGETS:
+        raise ValueError(f"surrogate.target={target!r} is not allowed; allowed: {', '.join(TARGETS)}")
     build_named("optimizer", OPTIMIZERS, cfg["optimizer"])
     fit_cfg = fit_config_from({**cfg["surrogate"], "loss": cfg["surrogate_loss"]})
     build_named("surrogate_loss", SURROGATE_LOSSES, fit_cfg.loss)
@@ -113,4 +117,5 @@ def fit_cot_surrogate(data: Any, cfg: Mapping, fit_cfg: FitConfig) -> Any:
         hidden=cfg["surrogate"]["hidden"],
         activations=cfg["surrogate"]["activations"],
         config=fit_cfg,
+        target=cfg["surrogate"].get("target", "cot"),
     )

@@ -29,6 +29,9 @@ from exoplore.registry import build
 log = logging.getLogger(__name__)
 
 ACTIVATIONS = {"gelu": nn.GELU, "tanh": nn.Tanh, "relu": nn.ReLU, "silu": nn.SiLU, "elu": nn.ELU}
+# what the network is fitted to: the CoT itself (paper) or its logarithm, whose scale is the same
+# for every gait, so a relative effect (the exo's -10%) weighs alike at slow and fast gaits
+TARGETS = ("cot", "log_cot")
 SCHEDULES = ("exponential", "cosine")
 FORMAT = "exoplore-surrogate-v1"
 
@@ -53,15 +56,20 @@ def make_mlp(in_dim: int, hidden: Sequence[int], activations: Sequence[str] | st
 
 
 class Surrogate(nn.Module):
-    """``cot = net((x - x_mean) / x_std) * y_std + y_mean`` for raw ``x`` of shape ``(..., d)``."""
+    """``cot = net((x - x_mean) / x_std) * y_std + y_mean`` for raw ``x`` of shape ``(..., d)``;
+    with ``target="log_cot"`` that is the log of the CoT and ``forward`` returns its exp."""
 
     def __init__(
         self,
         input_names: Sequence[str],
         hidden: Sequence[int] = (256, 256),
         activations: Sequence[str] | str = ("gelu", "tanh"),
+        target: str = "cot",
     ) -> None:
         super().__init__()
+        if target not in TARGETS:
+            raise ValueError(f"surrogate.target={target!r} is not allowed; allowed: {', '.join(TARGETS)}")
+        self.target = target
         self.input_names = tuple(input_names)
         self.hidden = [int(h) for h in hidden]
         self.activations = (
@@ -85,7 +93,12 @@ class Surrogate(nn.Module):
         return (x - self.x_mean) / self.x_std
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(self.standardise(x)).squeeze(-1) * self.y_std + self.y_mean
+        y = self.net(self.standardise(x)).squeeze(-1) * self.y_std + self.y_mean
+        return y.exp() if self.target == "log_cot" else y
+
+    def fit_target(self, cot: torch.Tensor) -> torch.Tensor:
+        """What the network is fitted to (before standardisation) for a CoT."""
+        return cot.log() if self.target == "log_cot" else cot
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """numpy in, numpy out, no autograd (figures, evaluation)."""
@@ -173,8 +186,10 @@ def fit_surrogate(
     hidden: Sequence[int] = (256, 256),
     activations: Sequence[str] | str = ("gelu", "tanh"),
     config: FitConfig | None = None,
+    target: str = "cot",
 ) -> FitResult:
-    """Fit a :class:`Surrogate` with Adam; keeps the weights of the best validation epoch."""
+    """Fit a :class:`Surrogate` with Adam; keeps the weights of the best validation epoch.
+    The losses are in standardised ``target`` units; ``val_rmse`` is in CoT units."""
     cfg = config or FitConfig()
     x = np.asarray(x, dtype=np.float32)
     y = np.asarray(y, dtype=np.float32).reshape(-1)
@@ -182,6 +197,8 @@ def fit_surrogate(
         raise ValueError(f"x has shape {x.shape} and y {y.shape}; need (N, {len(input_names)}) and (N,)")
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         raise ValueError("x/y contain NaN or inf; load data with load_dataset(), which drops them")
+    if target == "log_cot" and not (y > 0).all():
+        raise ValueError(f"surrogate.target=log_cot needs every CoT > 0; the smallest is {y.min():.4g}")
     device = torch.device(
         "cuda"
         if cfg.device == "auto" and torch.cuda.is_available()
@@ -196,8 +213,9 @@ def fit_surrogate(
     if n_val and len(x) - n_val < 2:
         raise ValueError(f"{len(x)} samples are too few for val_fraction={cfg.val_fraction}")
     val_idx, train_idx = perm[:n_val], perm[n_val:]
-    xt, yt = torch.from_numpy(x), torch.from_numpy(y)
-    model = Surrogate(input_names, hidden, activations)
+    xt, cot = torch.from_numpy(x), torch.from_numpy(y)
+    model = Surrogate(input_names, hidden, activations, target)
+    yt = model.fit_target(cot)
     model.set_standardisation(xt[train_idx], yt[train_idx])
     with torch.no_grad():
         z_all, t_all = model.standardise(xt), (yt - model.y_mean) / model.y_std
@@ -243,7 +261,11 @@ def fit_surrogate(
                 break
     model.net.load_state_dict(best[2])
     with torch.no_grad():
-        rmse = float(((model.net(z_va).squeeze(-1) - t_va) * model.y_std).pow(2).mean().sqrt())
+        if model.target == "cot":
+            rmse = float(((model.net(z_va).squeeze(-1) - t_va) * model.y_std).pow(2).mean().sqrt())
+        else:  # in CoT units, like the paper's target
+            rows = val_idx if n_val else train_idx
+            rmse = float((model(xt[rows].to(device)) - cot[rows].to(device)).pow(2).mean().sqrt())
     return FitResult(model.cpu(), best[1], epoch, best[0], rmse, time.perf_counter() - start, history)
 
 
@@ -256,6 +278,7 @@ def save_surrogate(model: Surrogate, path: str | Path, metadata: dict | None = N
         "input_names": list(model.input_names),
         "hidden": model.hidden,
         "activations": model.activations,
+        "target": model.target,
         "state_dict": model.state_dict(),
         "metadata": dict(metadata or {}),
     }
@@ -269,17 +292,23 @@ def load_surrogate(path: str | Path) -> tuple[Surrogate, dict]:
         raise ValueError(
             f"{path} is not a saved surrogate (format {payload.get('format')!r}, expected {FORMAT!r})"
         )
-    model = Surrogate(payload["input_names"], payload["hidden"], payload["activations"])
+    # surrogates saved before the log target existed fitted the CoT itself
+    target = payload.get("target", "cot")
+    model = Surrogate(payload["input_names"], payload["hidden"], payload["activations"], target)
     model.load_state_dict(payload["state_dict"])
     return model.eval(), payload["metadata"]
+
+
+ARCHITECTURE_KEYS = ("hidden", "activations", "target")  # the Surrogate's, not FitConfig's
 
 
 def fit_config_from(cfg: dict) -> FitConfig:
     """FitConfig from a config mapping, ignoring the architecture keys handled elsewhere."""
     names = set(asdict(FitConfig()))
-    unknown = set(cfg) - names - {"hidden", "activations"}
+    unknown = set(cfg) - names - set(ARCHITECTURE_KEYS)
     if unknown:
         raise ValueError(
-            f"unknown surrogate settings {sorted(unknown)}; allowed: {sorted(names)} + hidden, activations"
+            f"unknown surrogate settings {sorted(unknown)}; allowed: {sorted(names)} + "
+            f"{', '.join(ARCHITECTURE_KEYS)}"
         )
     return FitConfig(**{k: v for k, v in cfg.items() if k in names})
