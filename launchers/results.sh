@@ -26,6 +26,7 @@
 #   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds, the surrogate checked
 #              against the exo_grid and exo_gaits landscapes (surrogate_vs_direct.png)
 #   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
+#   optimize_log   the same as optimize with the surrogate fitted to log CoT (surrogate.target=log_cot)
 #   publish    copy the figures and tables into docs/figures/results/
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
@@ -112,6 +113,8 @@ single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed
 single optimize optimize.py "dataset.path=$(stage_dir sample)/dataset" "$(landscapes)" "${FIT[@]}"
 single optimize_free optimize.py "dataset.path=$(stage_dir sample)/dataset" lambda_1=0 'figure.lambda_grads=[]' \
     "$(landscapes)" "${FIT[@]}"
+single optimize_log optimize.py "dataset.path=$(stage_dir sample)/dataset" surrogate.target=log_cot "$(landscapes)" \
+    "${FIT[@]}"
 
 if want_stage publish; then
     DEST=docs/figures/results
@@ -141,8 +144,9 @@ if want_stage publish; then
         for f in optimum.csv summary.json landscape.csv optimum_vs_speed.csv raw_exo_effect.csv surrogate_vs_direct.csv; do
             copy optimize "$f" "optimize_${f}"
             copy optimize_free "$f" "optimize_free_${f}"
+            copy optimize_log "$f" "optimize_log_${f}"
         done
-        for stage in optimize optimize_free; do
+        for stage in optimize optimize_free optimize_log; do
             for f in "$(stage_dir "$stage")"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/${stage}_$(basename "$f")"; done
         done
         copy sample dataset/sample_summary.json sample_summary.json

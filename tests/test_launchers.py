@@ -346,6 +346,7 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
         "sample",
         "optimize",
         "optimize_free",
+        "optimize_log",
     ]
     for name, cmd in stages.items():
         assert ("-m" in cmd) == (name in ("exo_grid", "exo_gaits")), cmd
@@ -392,7 +393,11 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
         f"{overrides_of(stages[r])['hydra.run.dir']}/exo_landscape.csv"
         for r in ("exo_grid_report", "exo_gaits_report")
     ]
-    for opt in (optimize, free):  # the surrogate checked against both direct landscapes
+    log_target = overrides_of(stages["optimize_log"])
+    assert (
+        log_target["surrogate.target"] == "log_cot" and log_target["dataset.path"] == optimize["dataset.path"]
+    )
+    for opt in (optimize, free, log_target):  # the surrogate checked against both direct landscapes
         assert opt["check_landscape"] == f"[{','.join(reports)}]"
     gems = "models/healthy_gems/generator.pt"
     assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == gems
