@@ -18,7 +18,8 @@ import numpy as np
 
 from exoplore.optimize.lhs import Box
 
-REQUIRED = ("stride_ratio", "cadence_ratio", "kappa", "delay", "cot_change_pct_mean", "cot_change_pct_se")
+CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
+REQUIRED = (*CONTROLS, "cot_change_pct_mean", "cot_change_pct_se")
 
 
 def read_landscape(path: str | Path) -> list[dict[str, float]]:
@@ -52,27 +53,30 @@ def compare_with_landscape(
     ``surrogate_pct`` and ``in_box`` (1 when the cell lies inside ``bounds``)."""
     box = Box.from_mapping(bounds)
     conditions = dict(conditions or {})
-    out = []
+    points = []
     for row in rows:
-        point = {k: float(row[k]) for k in ("stride_ratio", "cadence_ratio", "kappa", "delay")}
+        point = {k: float(row[k]) for k in CONTROLS}
         for name in model.input_names:
             if name not in point:
-                value = row.get(name, math.nan)
-                point[name] = float(conditions[name]) if name in conditions else float(value)
-        baseline = {**point, "kappa": 0.0, "delay": 0.0}
-        x = np.array([[p[n] for n in model.input_names] for p in (point, baseline)])
-        assisted, unassisted = model.predict(x)
-        inside = all(box.interval(n)[0] - 1e-9 <= point[n] <= box.interval(n)[1] + 1e-9 for n in box.names)
-        out.append(
-            {
-                **{k: point[k] for k in ("stride_ratio", "cadence_ratio", "kappa", "delay")},
-                "direct_pct": float(row["cot_change_pct_mean"]),
-                "direct_se_pct": float(row["cot_change_pct_se"]),
-                "surrogate_pct": float(100 * (assisted / unassisted - 1)),
-                "in_box": int(inside),
-            }
-        )
-    return out
+                point[name] = (
+                    float(conditions[name]) if name in conditions else float(row.get(name, math.nan))
+                )
+        points.append(point)
+    assisted = np.array([[p[n] for n in model.input_names] for p in points])
+    unassisted = np.array([[{**p, "kappa": 0.0, "delay": 0.0}[n] for n in model.input_names] for p in points])
+    change = 100 * (model.predict(assisted) / model.predict(unassisted) - 1)
+    unit = box.to_unit(np.array([[p[n] for n in box.names] for p in points]))
+    inside = np.all((unit >= -1e-9) & (unit <= 1 + 1e-9), axis=1)
+    return [
+        {
+            **{k: p[k] for k in CONTROLS},
+            "direct_pct": float(row["cot_change_pct_mean"]),
+            "direct_se_pct": float(row["cot_change_pct_se"]),
+            "surrogate_pct": float(c),
+            "in_box": int(i),
+        }
+        for p, row, c, i in zip(points, rows, change, inside, strict=True)
+    ]
 
 
 def agreement(rows: Sequence[Mapping[str, float]]) -> dict[str, float]:
