@@ -12,7 +12,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1] / "exoplore"
 LAYERS = (
-    ("", "atomic", "tables", "config", "registry", "tracking"),  # base ("": exoplore/__init__.py)
+    # base ("": exoplore/__init__.py)
+    ("", "atomic", "constants", "tables", "config", "registry", "tracking"),
     ("sim",),
     ("mee", "pathology", "rewards"),
     ("envs",),

@@ -16,6 +16,7 @@ import pytest
 import torch
 
 import exoplore.apps.sample as app
+from exoplore.apps.generator import validate_eval
 from exoplore.optimize.dataset import DatasetSpec, done_indices, load_dataset, read_status, shard_paths
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, latin_hypercube
 from exoplore.optimize.speed import target_speed
@@ -31,7 +32,7 @@ def compose_sample(overrides):
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose("sample", list(overrides))
-    app.validate_sample(cfg)
+    validate_eval(cfg)
     return cfg
 
 

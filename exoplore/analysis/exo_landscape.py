@@ -41,13 +41,14 @@ from typing import Any
 
 import numpy as np
 
+from exoplore.constants import CONTROL_KEYS, EXO_KEYS, GAIT_KEYS, SEVERITY
 from exoplore.sim.reference_gait import target_speed
 from exoplore.tables import write_rows
 
-GAIT_KEYS = ("stride_ratio", "cadence_ratio", "severity")
+CELL_KEYS = (*GAIT_KEYS, SEVERITY, *EXO_KEYS)  # one cell of the landscape: its gait and exo setting
 CHANGE_VARIABLES = ("cot_per_kg", "metabolic_power")  # percent change against the job's kappa = 0
 MEAN_VARIABLES = ("mean_assist_power", "mean_resist_power", "rms_moment")  # plain means over jobs
-REQUIRED_COLUMNS = (*GAIT_KEYS, "kappa", "delay", "valid", *CHANGE_VARIABLES, "speed", *MEAN_VARIABLES)
+REQUIRED_COLUMNS = (*CELL_KEYS, "valid", *CHANGE_VARIABLES, "speed", *MEAN_VARIABLES)
 CHANGE_COLUMNS = {"cot_per_kg": "cot_change_pct", "metabolic_power": "metabolic_power_change_pct"}
 MATCH_KEYS = (1, 2)  # the gait's cadence ratio and severity: the kappa = 0 rows of the matched-speed curve
 _KEY_DECIMALS = 9  # grid values compared after rounding (a CSV round trip is exact; arithmetic may not be)
@@ -104,7 +105,7 @@ def _job_cells(
         if not _flag(row["valid"], where):
             continue
         v = {c: _number(row[c], where, c) for c in REQUIRED_COLUMNS if c != "valid"}
-        for c in ("stride_ratio", "cadence_ratio", "kappa", "delay"):
+        for c in CONTROL_KEYS:
             if not math.isfinite(v[c]):
                 raise ValueError(f"{where}: column {c!r} is {row[c]!r}; need a finite number")
         if v["kappa"] < 0:
@@ -246,8 +247,7 @@ def plot_exo_landscape(rows: Sequence[Mapping[str, Any]], png_path: str | os.Pat
 
     if not rows:
         raise ValueError("plot_exo_landscape needs at least one row (exo_landscape found no kappa > 0 cell)")
-    need = ("stride_ratio", "cadence_ratio", "severity", "kappa", "delay")
-    need += ("cot_change_pct_mean", "cot_change_pct_se", "n_jobs")
+    need = (*CELL_KEYS, "cot_change_pct_mean", "cot_change_pct_se", "n_jobs")
     for i, r in enumerate(rows):
         missing = [c for c in need if c not in r]
         if missing:

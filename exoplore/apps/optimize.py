@@ -26,6 +26,7 @@ from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
 from exoplore.config import ConfigError, check, check_seed
+from exoplore.constants import CONTROL_KEYS
 from exoplore.optimize.landscape_check import read_landscape
 from exoplore.optimize.speed import SPEED_PER_RATIO, stride_interval
 from exoplore.registry import build
@@ -38,8 +39,6 @@ if TYPE_CHECKING:
     from exoplore.optimize.surrogate import FitConfig, FitResult
 
 log = logging.getLogger(__name__)
-
-CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
 
 
 @dataclass
@@ -162,7 +161,7 @@ def check_dataset(
     check_speeds(speeds, data.spec.bounds)
     check_speeds(cfg["figure"]["speed"], data.spec.bounds, "figure.speed")
     conditions = dict(cfg.get("conditions") or {})
-    needed = [n for n in data.input_names if n not in CONTROLS]
+    needed = [n for n in data.input_names if n not in CONTROL_KEYS]
     if sorted(conditions) != sorted(needed):
         raise ConfigError(
             f"conditions={conditions!r} is not allowed; allowed: a value for each non-control "

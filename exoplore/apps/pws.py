@@ -49,6 +49,7 @@ from exoplore.apps.generator import (
     validate_eval,
 )
 from exoplore.config import ConfigError, check
+from exoplore.constants import EXO_KEYS, GAIT_KEYS, SEVERITY
 from exoplore.tables import write_rows
 
 if TYPE_CHECKING:
@@ -144,12 +145,8 @@ def pws_samples(cfg: DictConfig) -> list[dict]:
 
 def grid_inputs(cfg: DictConfig) -> list[tuple[str, str, Any]]:
     """The (input, key, value) triples of the evalPWS grid and its exo setting."""
-    axes = [
-        (key, f"grid.{key}", float(v))
-        for key in ("stride_ratio", "cadence_ratio")
-        for v in grid_axis(cfg.grid[key], key)
-    ]
-    exo = [(k, k, cfg[k]) for k in ("kappa", "delay", "severity")]
+    axes = [(key, f"grid.{key}", float(v)) for key in GAIT_KEYS for v in grid_axis(cfg.grid[key], key)]
+    exo = [(k, k, cfg[k]) for k in (*EXO_KEYS, SEVERITY)]
     return [*axes, *exo]
 
 

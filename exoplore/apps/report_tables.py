@@ -23,6 +23,7 @@ from exoplore.apps.sweeps import (
     read_scalars,
     to_float,
 )
+from exoplore.constants import CONTROL_KEYS
 
 
 def summary_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict[str, Any]]:
@@ -127,10 +128,7 @@ def plot_optima(rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
     for label in dict.fromkeys(r["label"] for r in rows):
         sel = sorted((r for r in rows if r["label"] == label), key=lambda r: r["speed"])
         runs[label] = SimpleNamespace(
-            **{
-                k: np.array([r[k] for r in sel])
-                for k in ("speed", "stride_ratio", "cadence_ratio", "kappa", "delay", "cot")
-            }
+            **{k: np.array([r[k] for r in sel]) for k in ("speed", *CONTROL_KEYS, "cot")}
         )
         runs[label].speeds = runs[label].speed
     return plot_optimum_vs_speed(

@@ -44,6 +44,7 @@ from exoplore.apps.generator import (
     validate_eval,
 )
 from exoplore.config import check
+from exoplore.constants import SAMPLE_KEYS
 from exoplore.mee.base import cot_unit
 from exoplore.tables import write_rows
 
@@ -128,22 +129,14 @@ class RolloutAppConfig(GeneratorSimConfig):
             ),
             "samples",
             self.samples,
-            "null or a non-empty list of {stride_ratio, cadence_ratio, kappa, delay, severity}",
+            f"null or a non-empty list of {{{', '.join(SAMPLE_KEYS)}}}",
         )
 
 
 def _samples(cfg: DictConfig) -> list[dict]:
     if cfg.get("samples"):
         return [dict(s) for s in OmegaConf.to_container(cfg.samples, resolve=True)]
-    return [
-        {
-            "stride_ratio": cfg.stride_ratio,
-            "cadence_ratio": cfg.cadence_ratio,
-            "kappa": cfg.kappa,
-            "delay": cfg.delay,
-            "severity": cfg.severity,
-        }
-    ]
+    return [{key: cfg[key] for key in SAMPLE_KEYS}]
 
 
 def validated_variables() -> list[str]:
@@ -305,7 +298,7 @@ def _json_rows(rows: list[dict]) -> list[dict]:
 
 def sample_inputs(cfg: DictConfig, samples: list[dict]) -> list[tuple[str, str, Any]]:
     """The (input, key, value) triples of rollout samples: ``kappa`` or ``samples[i].kappa``."""
-    from exoplore.rollout.runner import SAMPLE_KEYS, normalize_samples
+    from exoplore.rollout.runner import normalize_samples
 
     columns = normalize_samples(samples)  # ValueError naming the sample for a bad or missing value
     prefix = (lambda i: f"samples[{i}].") if cfg.get("samples") else (lambda i: "")

@@ -58,6 +58,7 @@ from exoplore.apps.generator import (
 from exoplore.apps.runlock import LOCK_FILE, run_dir_lock
 from exoplore.atomic import TMP_SUFFIX
 from exoplore.config import ConfigError, check
+from exoplore.constants import CONTROL_KEYS, EXO_KEYS, GAIT_KEYS, SAMPLE_KEYS, SEVERITY
 from exoplore.optimize.dataset import (
     MANIFEST,
     CoTShardWriter,
@@ -69,12 +70,9 @@ from exoplore.optimize.dataset import (
     write_status,
 )
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, SAMPLING_METHODS, Box
-from exoplore.rollout.runner import SAMPLE_KEYS  # the dataset's input names are the runner's
 
 log = logging.getLogger(__name__)
 
-SEVERITY = "severity"
-REQUIRED_INPUTS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
 SAMPLER_META = "sampler.json"
 SUMMARY = "summary.json"
 DATASET_SUMMARY = "sample_summary.json"
@@ -124,17 +122,17 @@ def check_bounds(bounds: Mapping[str, Any]) -> Box:
         box = Box.from_mapping(dict(bounds))
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    missing = [k for k in REQUIRED_INPUTS if k not in box.names]
+    missing = [k for k in CONTROL_KEYS if k not in box.names]
     unknown = [k for k in box.names if k not in SAMPLE_KEYS]
     check(
         not missing and not unknown,
         "bounds",
         list(box.names),
-        f"{', '.join(REQUIRED_INPUTS)} [+ {SEVERITY}] (missing {missing}, unknown {unknown})",
+        f"{', '.join(CONTROL_KEYS)} [+ {SEVERITY}] (missing {missing}, unknown {unknown})",
     )
-    for name in ("kappa", "delay"):
+    for name in EXO_KEYS:
         check(box.interval(name)[0] >= 0, f"bounds.{name}", list(box.interval(name)), "low >= 0")
-    for name in ("stride_ratio", "cadence_ratio"):
+    for name in GAIT_KEYS:
         check(box.interval(name)[0] > 0, f"bounds.{name}", list(box.interval(name)), "low > 0 (ratios)")
     return box
 
@@ -273,17 +271,12 @@ def box_inputs(bounds: Mapping[str, Any]) -> list[tuple[str, str, Any]]:
     return [(name, f"bounds.{name}", list(pair)) for name, pair in bounds.items()]
 
 
-def validate_sample(cfg: DictConfig) -> Any:
-    """Schema, ranges and the training groups (as rollout.py and pws.py do); raises ConfigError."""
-    return validate_eval(cfg)
-
-
 def check_sampling(cfg: DictConfig, out_dir: str | Path | None = None) -> SamplingPlan:
     """Every input of sample.py before any rollout: config, generator, box against the generator's
     training ranges, design, dataset dir (writable; a resume must match it). Without ``out_dir``
     (the pre-check, before Hydra makes the run dir) a default dataset dir is not checked: it
     will be a new folder of the run dir."""
-    validate_sample(cfg)
+    validate_eval(cfg)  # schema, ranges and the training groups, as rollout.py and pws.py
     generator = load_checked_generator(cfg.generator)
     sim = simulation_config(cfg, generator)
     bounds = design_bounds(cfg.bounds, sim.get("pathology"))

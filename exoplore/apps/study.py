@@ -47,6 +47,7 @@ from omegaconf import MISSING
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
+from exoplore.constants import SEVERITY
 from exoplore.optimize.speed import stride_interval
 from exoplore.registry import build
 from exoplore.tables import write_rows
@@ -59,7 +60,6 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-SEVERITY = "severity"
 KMH = 1.0 / 3.6  # m/s per km/h
 MIN_SAMPLES = 10  # valid samples per dataset: fewer cannot fit a surrogate
 AXES = ("deviation", "raw")

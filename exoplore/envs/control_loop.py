@@ -211,8 +211,9 @@ class ControlLoop:
             self.model, b.mass_matrix_csr(), bias, vel, err, tau_ext, identity=bad if any_bad else None
         )
 
-    def _muscle_activations(self, terms, tau_active: np.ndarray, bad: np.ndarray, step: _ControlStep):
-        """actuation=muscles: the MCN's activations for the torque the muscles must add."""
+    def _muscle_activations(self, terms, tau_active: np.ndarray, *_):
+        """actuation=muscles: the MCN's activations for the torque the muscles must add (the bad
+        sims and the step, the rest of ``_actuate``'s arguments, only matter to the ideal torques)."""
         return self.activation_fn(terms.A, tau_active)
 
     def _ideal_joint_torques(self, terms, tau_active: np.ndarray, bad: np.ndarray, step: _ControlStep):

@@ -7,7 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PARAM_NAMES = ("stride_ratio", "cadence_ratio", "kappa", "delay", "severity", "phase0")
+from exoplore.constants import SAMPLE_KEYS
+
+PARAM_NAMES = (*SAMPLE_KEYS, "phase0")  # a sample's keys and the start phase
 
 
 @dataclass

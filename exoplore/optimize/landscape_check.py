@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from exoplore.constants import CONTROL_KEYS
 from exoplore.optimize.lhs import Box
 
-CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay")
-REQUIRED = (*CONTROLS, "cot_change_pct_mean", "cot_change_pct_se")
+REQUIRED = (*CONTROL_KEYS, "cot_change_pct_mean", "cot_change_pct_se")
 
 
 def read_landscape(path: str | Path) -> list[dict[str, float]]:
@@ -55,7 +55,7 @@ def compare_with_landscape(
     conditions = dict(conditions or {})
     points = []
     for row in rows:
-        point = {k: float(row[k]) for k in CONTROLS}
+        point = {k: float(row[k]) for k in CONTROL_KEYS}
         for name in model.input_names:
             if name not in point:
                 point[name] = (
@@ -69,7 +69,7 @@ def compare_with_landscape(
     inside = np.all((unit >= -1e-9) & (unit <= 1 + 1e-9), axis=1)
     return [
         {
-            **{k: p[k] for k in CONTROLS},
+            **{k: p[k] for k in CONTROL_KEYS},
             "direct_pct": float(row["cot_change_pct_mean"]),
             "direct_se_pct": float(row["cot_change_pct_se"]),
             "surrogate_pct": float(c),

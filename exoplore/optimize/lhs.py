@@ -16,16 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import qmc
 
+from exoplore.constants import CADENCE_RANGE, CONTROL_KEYS, DELAY_RANGE, KAPPA_RANGE, STRIDE_RANGE
 from exoplore.registry import Registry
 
 # Paper Table "Simulation parameters" in our units: ratios of the reference cycle
 # (docs/method.md sec. 3), gain in Nm and delay in seconds (docs/method.md sec. 6).
-DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "stride_ratio": (0.2, 1.4),
-    "cadence_ratio": (0.7, 1.4),
-    "kappa": (0.0, 21.0),
-    "delay": (0.0, 0.5),
-}
+DEFAULT_BOUNDS: dict[str, tuple[float, float]] = dict(
+    zip(CONTROL_KEYS, (STRIDE_RANGE, CADENCE_RANGE, KAPPA_RANGE, DELAY_RANGE), strict=True)
+)
 
 RESERVED_NAMES = ("index", "speed", "cot")  # dataset columns that are not sampled inputs
 

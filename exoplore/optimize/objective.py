@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from exoplore.constants import CONTROL_KEYS, EXO_KEYS
 from exoplore.optimize.lhs import Box
 from exoplore.optimize.speed import SPEED_PER_RATIO, stride_interval
 
@@ -89,9 +90,8 @@ class SpeedSweepObjective:
             self.model = copy.deepcopy(model).to(torch.float64).eval()  # leave the caller's model as is
         self.input_names = tuple(model.input_names)
         self.conditions = dict(conditions or {})
-        controls = ("stride_ratio", "cadence_ratio", "kappa", "delay")
-        missing = [n for n in self.input_names if n not in controls and n not in self.conditions]
-        if missing or not {"kappa", "delay"} <= set(self.input_names):
+        missing = [n for n in self.input_names if n not in CONTROL_KEYS and n not in self.conditions]
+        if missing or not set(EXO_KEYS) <= set(self.input_names):
             raise ValueError(
                 f"surrogate inputs {list(self.input_names)}: need kappa and delay, and a value in "
                 f"conditions for every non-control input; missing conditions: {missing}"
@@ -101,13 +101,13 @@ class SpeedSweepObjective:
         self.delay_width = self.delay_box[1] - self.delay_box[0]
         m = self.speeds.size
         if gait == "free":
-            self.var_names = controls
+            self.var_names = CONTROL_KEYS
             sbox, cbox = self.box.interval("stride_ratio"), self.box.interval("cadence_ratio")
             self.stride_lo, self.stride_hi = np.array([stride_interval(v, sbox, cbox) for v in self.speeds]).T
             self.lower = np.tile([sbox[0], cbox[0], self.kappa_box[0], self.delay_box[0]], (m, 1))
             self.upper = np.tile([sbox[1], cbox[1], self.kappa_box[1], self.delay_box[1]], (m, 1))
         else:
-            self.var_names = ("kappa", "delay")
+            self.var_names = EXO_KEYS
             if stride_ratio is None or cadence_ratio is None:
                 # Default fixed gait: both ratios scaled equally to reach the speed.
                 stride_ratio = cadence_ratio = np.sqrt(self.speeds / SPEED_PER_RATIO)
@@ -142,7 +142,7 @@ class SpeedSweepObjective:
 
     def split(self, z: torch.Tensor) -> dict[str, torch.Tensor]:
         stride, cadence = self.gait_of(z)
-        return {"stride_ratio": stride, "cadence_ratio": cadence, "kappa": z[..., -2], "delay": z[..., -1]}
+        return dict(zip(CONTROL_KEYS, (stride, cadence, z[..., -2], z[..., -1]), strict=True))
 
     def cot(self, z: torch.Tensor) -> torch.Tensor:
         """Surrogate CoT per speed, shape ``(..., M)``."""

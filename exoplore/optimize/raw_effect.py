@@ -19,7 +19,9 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-CONTROLS = ("stride_ratio", "cadence_ratio", "kappa", "delay", "cot")
+from exoplore.constants import CONTROL_KEYS
+
+COLUMNS = (*CONTROL_KEYS, "cot")  # what the fit reads from the dataset
 
 
 def gait_polynomial(stride: np.ndarray, cadence: np.ndarray, degree: int) -> np.ndarray:
@@ -36,15 +38,15 @@ def exo_effect_by_delay(
     """One row per delay bin ``[edges[b], edges[b+1])`` (the last bin includes its upper edge):
     ``delay_lo, delay_hi, n, change_pct, change_se_pct`` (the change at ``kappa = kappa_max``),
     plus ``residual_sd`` (of log CoT, the fit's noise and misfit) on every row."""
-    missing = [k for k in CONTROLS if k not in columns]
+    missing = [k for k in COLUMNS if k not in columns]
     if missing:
-        raise ValueError(f"the dataset has no column(s) {missing}; need {list(CONTROLS)}")
+        raise ValueError(f"the dataset has no column(s) {missing}; need {list(COLUMNS)}")
     edges = np.asarray(delay_edges, dtype=float)
     if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0):
         raise ValueError(f"delay_edges={list(delay_edges)} is not allowed; need >= 2 increasing values")
     if not kappa_max > 0:
         raise ValueError(f"kappa_max={kappa_max!r} is not allowed; need > 0 (the box's largest gain)")
-    s, c, k, d, cot = (np.asarray(columns[name], dtype=float) for name in CONTROLS)
+    s, c, k, d, cot = (np.asarray(columns[name], dtype=float) for name in COLUMNS)
     ok = np.isfinite(cot) & (cot > 0)
     s, c, k, d, y = s[ok], c[ok], k[ok], d[ok], np.log(cot[ok])
     gait = gait_polynomial(s, c, gait_degree)

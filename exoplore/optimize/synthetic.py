@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from exoplore.constants import CONTROL_KEYS, DELAY_RANGE, KAPPA_RANGE
 from exoplore.optimize.dataset import CoTShardWriter, DatasetSpec
 from exoplore.optimize.lhs import DEFAULT_BOUNDS
 from exoplore.optimize.speed import SPEED_PER_RATIO, target_speed
@@ -34,8 +35,8 @@ class SyntheticLandscape:
     gait_curvature: float = 0.8
     kappa_curvature: float = 2.0  # per unit of (kappa / kappa_scale)^2
     delay_curvature: float = 2.0
-    kappa_scale: float = 21.0
-    delay_scale: float = 0.5
+    kappa_scale: float = KAPPA_RANGE[1]  # the box widths
+    delay_scale: float = DELAY_RANGE[1]
     kappa_at_1: float = 9.0  # kappa*(v) = kappa_at_1 + kappa_slope (v - 1)   [Nm]
     kappa_slope: float = 6.0
     delay_at_1: float = 0.25  # delay*(v) = delay_at_1 + delay_slope (v - 1)  [s]
@@ -63,7 +64,7 @@ class SyntheticLandscape:
 
     def clean(self, columns: Mapping[str, np.ndarray]) -> np.ndarray:
         """Noise-free CoT; ``columns`` of numpy arrays or torch tensors (then differentiable)."""
-        s, c, k, d = (columns[n] for n in ("stride_ratio", "cadence_ratio", "kappa", "delay"))
+        s, c, k, d = (columns[n] for n in CONTROL_KEYS)
         log = torch.log if isinstance(s, torch.Tensor) else np.log
         v = target_speed(s, c)
         return (

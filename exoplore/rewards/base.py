@@ -40,11 +40,6 @@ def read(td: TensorDictBase, key: tuple[str, str]) -> torch.Tensor:
         ) from None
 
 
-def gaussian(x: torch.Tensor, sigma: float) -> torch.Tensor:
-    """``exp(-(x / sigma)^2)``, the kernel shared by the tracking terms."""
-    return torch.exp(-torch.square(x / sigma))
-
-
 def check_positive(where: str, **values: float) -> None:
     for key, value in values.items():
         if not value > 0:

@@ -22,8 +22,10 @@ lengths metres, velocities m/s, powers watts, the exoskeleton gain newton-metres
 |                                  |       | the heading frame (lateral, vertical, forward), m/s^2          |
 | ("info", "head_ang_acc")         | []    | magnitude of the head angular acceleration, rad/s^2            |
 | ("info", "cycle_complete")       | []    | 1 once the episode's first full gait cycle is done, else 0     |
-| ("info", "body_angle")           | [3]   | sway-body angles in SWAY_BODIES order (pelvis, spine, foot)    |
-| ("info", "body_angle_ref")       | [3]   | the same angles of the normative (reference) gait at the phase |
+| ("info", "body_angle")           | [3]   | sway-body angles in SWAY_BODIES order: pelvis roll, torso roll, |
+|                                  |       | yaw of the foot turned furthest from the heading, rad          |
+| ("info", "body_angle_ref")       | [3]   | their targets qbar_b; the env writes 0 (upright and heading-   |
+|                                  |       | aligned, docs/method.md sec. 7.5)                               |
 | ("info", "arm_q")                | [J]   | upper-arm joint angles                                          |
 | ("info", "arm_q_ref")            | [J]   | reference upper-arm joint angles at the current phase           |
 | ("info", "mee_rate")             | []    | metabolic rate of the selected exoplore.mee model, averaged    |
@@ -41,6 +43,8 @@ from collections.abc import Iterable
 
 import torch
 from tensordict import TensorDict
+
+from exoplore.constants import KAPPA_RANGE
 
 INFO = "info"
 
@@ -152,7 +156,7 @@ def synthetic_step(n: int, num_arm_joints: int = 4, seed: int = 0) -> TensorDict
             ARM_Q_REF[1]: r(num_arm_joints, scale=1.0, low=-0.5),
             MEE_RATE[1]: r(scale=6.0),
             EXO_POWER[1]: r(2, scale=20.0, low=-10.0),
-            KAPPA[1]: r(scale=21.0),
+            KAPPA[1]: r(scale=KAPPA_RANGE[1]),
         },
         batch_size=[n],
     )

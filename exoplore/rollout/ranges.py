@@ -2,7 +2,7 @@
 
 Why: a generator only learned to walk inside the ranges it was trained on, so a rollout outside
 them labels a sample with conditions the policy never saw; beyond the config limits (a 5000 N m
-gain) the actuator cannot apply the value at all. Hence: outside the limits (exoplore/config.py,
+gain) the actuator cannot apply the value at all. Hence: outside the limits (exoplore/constants.py,
 the preset's severity range, no gain without an exo, no severity at all in a healthy simulation,
 0.0 included) is always an error; outside the training range is an error unless
 ``allow_extrapolation=true``, which makes it a warning that the apps also write into their
@@ -24,15 +24,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import (
-    CADENCE_LIMIT,
-    DELAY_LIMIT,
-    KAPPA_LIMIT,
-    STRIDE_LIMIT,
-    ConfigError,
-    EnvConfig,
-    ExoConfig,
-)
+from exoplore.config import ConfigError, EnvConfig, ExoConfig
+from exoplore.constants import CADENCE_LIMIT, DELAY_LIMIT, KAPPA_LIMIT, STRIDE_LIMIT
 from exoplore.pathology import make_pathology
 
 log = logging.getLogger(__name__)

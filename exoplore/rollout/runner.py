@@ -34,15 +34,13 @@ from torchrl.envs import ExplorationType, set_exploration_type
 from tqdm.auto import tqdm
 
 from exoplore.config import ConfigError, train_config
+from exoplore.constants import CONTROL_KEYS, EXO_KEYS, GAIT_KEYS, SAMPLE_KEYS
 from exoplore.envs import make_env
 from exoplore.rollout.cycles import CycleOptions, GaitMeasures, gait_measures
 from exoplore.rollout.trajectory import Trajectory
 from exoplore.sim.reference_gait import REFERENCE_CYCLE_S, step_frequency, step_length
 
 log = logging.getLogger(__name__)
-
-# A sample's keys; the env's info reports the value in force under the same names.
-SAMPLE_KEYS = ("stride_ratio", "cadence_ratio", "kappa", "delay", "severity")
 
 
 @dataclass(frozen=True)
@@ -130,12 +128,12 @@ def normalize_samples(samples: Any) -> dict[str, np.ndarray]:
         unknown = sorted(set(row) - set(SAMPLE_KEYS))
         if unknown:
             raise ValueError(f"sample {i} has unknown keys {unknown}; allowed: {', '.join(SAMPLE_KEYS)}")
-        for key in ("stride_ratio", "cadence_ratio"):
+        for key in GAIT_KEYS:
             if row.get(key) is None:
                 raise ValueError(f"sample {i} lacks {key!r} (a ratio > 0)")
         for key in SAMPLE_KEYS:
             value = row.get(key)
-            out[key][i] = (0.0 if key in ("kappa", "delay") else np.nan) if value is None else float(value)
+            out[key][i] = (0.0 if key in EXO_KEYS else np.nan) if value is None else float(value)
     for key, ok, allowed in (
         ("stride_ratio", out["stride_ratio"] > 0, "ratios > 0"),
         ("cadence_ratio", out["cadence_ratio"] > 0, "ratios > 0"),
@@ -298,7 +296,7 @@ def _run_batch(env, policy, cols, ids, n_steps, opts, trajectories, qpos_out, re
     n = env.num_envs
     # sims beyond the samples of a short last batch repeat its first sample; their data is dropped
     slot = np.concatenate([ids, np.full(n - k, ids[0])])
-    params = {key: cols[key][slot] for key in ("stride_ratio", "cadence_ratio", "kappa", "delay")}
+    params = {key: cols[key][slot] for key in CONTROL_KEYS}
     severity = None if np.isnan(cols["severity"][0]) else cols["severity"][slot]
     env.clear_params()
     env.set_params(**params, severity=severity, phase0=opts.phase0)
