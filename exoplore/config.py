@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -107,6 +108,9 @@ def cpu_cores() -> int:
         return os.cpu_count() or 1
 
 
+PHYSICS_BACKENDS = ("mujoco", "warp")  # env.physics_backend (exoplore.sim.physics.make_backend)
+
+
 def check_threads(key: str, value: Any) -> None:
     check(
         value == "auto" or (isinstance(value, int) and not isinstance(value, bool) and value >= 1),
@@ -171,6 +175,9 @@ class EnvConfig:
     horizon_s: float = 40.0
     fall_height: float = 0.7
     physics_threads: Any = "auto"  # MuJoCo batch threads: 'auto' = one per core
+    # mujoco: mujoco.batch on the CPU; warp: MuJoCo Warp (the warp extra) on physics_device
+    physics_backend: str = "mujoco"
+    physics_device: str = "auto"  # warp: auto (a GPU if Warp sees one, else cpu), cpu, cuda[:i]
     stride_ratio: list[float] = field(default_factory=lambda: [0.2, 1.4])
     cadence_ratio: list[float] = field(default_factory=lambda: [0.7, 1.4])
     action_scale: float = 0.04
@@ -189,6 +196,19 @@ class EnvConfig:
     def __post_init__(self) -> None:
         check(self.num_envs >= 1, "env.num_envs", self.num_envs, "an integer >= 1")
         check_threads("env.physics_threads", self.physics_threads)
+        check(
+            self.physics_backend in PHYSICS_BACKENDS,
+            "env.physics_backend",
+            self.physics_backend,
+            "mujoco, warp",
+        )
+        check(
+            re.fullmatch(r"auto|cpu|cuda(:\d+)?", str(self.physics_device)) is not None
+            and (self.physics_backend == "warp" or self.physics_device in ("auto", "cpu")),
+            "env.physics_device",
+            self.physics_device,
+            "auto, cpu, or (env.physics_backend=warp) cuda, cuda:<index>",
+        )
         check(
             self.control_hz > 0 and self.sim_hz % self.control_hz == 0,
             "env.control_hz",

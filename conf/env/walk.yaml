@@ -5,6 +5,8 @@ control_hz: 50
 horizon_s: 40.0
 fall_height: 0.7
 physics_threads: auto  # MuJoCo batch threads: auto = one per core of this machine
+physics_backend: mujoco  # mujoco (mujoco.batch, CPU) or warp (MuJoCo Warp, the warp extra; docs/gpu.md)
+physics_device: auto     # warp: auto (a GPU if Warp sees one, else cpu), cpu, cuda[:i]
 # Gait-parameter ranges (also sample.py's default design box: conf/sample.yaml bounds).
 stride_ratio: [0.2, 1.4]
 cadence_ratio: [0.7, 1.4]

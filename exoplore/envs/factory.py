@@ -28,7 +28,7 @@ from exoplore.rewards.compose import RewardComposer
 from exoplore.sim.balance import make_balance
 from exoplore.sim.model import build_model
 from exoplore.sim.muscles import MuscleAffineMap
-from exoplore.sim.physics import DEFAULT_FIELDS, BatchBackend
+from exoplore.sim.physics import DEFAULT_FIELDS, make_backend
 from exoplore.sim.root_assist import make_root_assist
 from exoplore.sim.stable_pd import DEFAULT_KP
 
@@ -125,8 +125,13 @@ def make_simulation(
 ) -> GaitSimulation:
     """The N simulations of ``human`` on a physics backend, with their models given at construction."""
     env_cfg = cfg.env
-    backend = BatchBackend(
-        human.model, n, resolve_threads(env_cfg.physics_threads), fields=(*DEFAULT_FIELDS, "qfrc_constraint")
+    backend = make_backend(
+        env_cfg.physics_backend,
+        human.model,
+        n,
+        nthread=resolve_threads(env_cfg.physics_threads),
+        device=env_cfg.physics_device,
+        fields=(*DEFAULT_FIELDS, "qfrc_constraint"),
     )
     return GaitSimulation(
         human,

@@ -343,3 +343,33 @@ class BatchBackend(PhysicsBackend):
 
     def forward(self, ids=None) -> None:
         self.batch.forward(None if ids is None else _ids(ids, self.nsim), stage=self._vel)
+
+
+PHYSICS_BACKENDS = ("mujoco", "warp")
+
+
+def make_backend(
+    name: str,
+    model: mujoco.MjModel,
+    nsim: int,
+    *,
+    nthread: int = 2,
+    device: str = "auto",
+    fields: tuple[str, ...] = DEFAULT_FIELDS,
+) -> PhysicsBackend:
+    """The backend ``env.physics_backend`` names: ``mujoco`` (:class:`BatchBackend`, ``nthread``
+    CPU threads) or ``warp`` (:class:`~exoplore.sim.physics_warp.WarpBackend` on ``device``)."""
+    if name == "mujoco":
+        if device not in ("auto", "cpu"):
+            raise ValueError(f"env.physics_device={device!r} with the mujoco backend; allowed: auto, cpu")
+        return BatchBackend(model, nsim, nthread, fields=fields)
+    if name == "warp":
+        try:  # the optional extra: imported only when asked for
+            from exoplore.sim.physics_warp import WarpBackend
+        except ImportError as err:
+            raise ImportError(
+                f"env.physics_backend=warp needs mujoco-warp ({err}); "
+                "install it with pip install -e '.[warp]'"
+            ) from err
+        return WarpBackend(model, nsim, device=device, fields=fields)
+    raise ValueError(f"env.physics_backend={name!r} is not allowed; allowed: {', '.join(PHYSICS_BACKENDS)}")
