@@ -43,7 +43,7 @@ speeds:                          # M = 16 target speeds [m/s]: {start, stop, num
   stop: 1.5
   num: 16
 gait: free                       # free: stride & cadence optimised under stride*cadence*1.34/1.1 = v
-conditions: {}                   # fixed non-control inputs of the surrogate, e.g. {severity: 0.2}
+conditions: {}                   # fixed non-control inputs of the surrogate, e.g. +conditions.severity=0.2
 # The objective's CoT term is divided by the dataset's median CoT, so both lambdas are fractions
 # of a typical CoT: lambda_1 = 0.01 asks a full-range gain to save > 1% (objective.py docstring).
 lambda_1: 0.01                   # |kappa| / (kappa box width, 21 Nm) per speed
@@ -59,3 +59,23 @@ figure:
 
 seed: 0
 torch_threads: 1
+
+hydra:
+  help:
+    app_name: optimize.py
+    header: |
+      optimize.py: fit an MLP surrogate of CoT to a sample.py dataset, then minimise it for the
+      exo gain kappa (N m) and delay (s), and the gait, at each walking speed (paper Alg. 3;
+      docs/method.md sec. 13). Writes optimum.csv, surrogate.pt, the landscape and optimum-vs-speed
+      figures with their CSVs, raw_exo_effect.csv (the exo's effect read from the samples without
+      the surrogate) and summary.json into the run dir.
+    footer: |
+      Examples:
+        python optimize.py dataset.path=outputs/DATE/TIME/dataset surrogate.epochs=2000
+        python optimize.py dataset.path=synthetic surrogate.epochs=300      # a stand-in landscape: seconds
+        python optimize.py dataset.path=outputs/DATE/TIME/dataset surrogate.target=log_cot gait=fixed
+        python optimize.py dataset.path=outputs/DATE/TIME/dataset surrogate_loss=mse optimizer.name=adam optimizer.n_starts=256
+        python optimize.py dataset.path=outputs/DATE/TIME/dataset 'speeds=[0.8,1.0,1.2]' +conditions.severity=0.2   # a pathology dataset
+        python optimize.py dataset.path=outputs/DATE/TIME/dataset 'check_landscape=[outputs/DATE/TIME-report/exo_landscape.csv]'
+      The CoT keeps the dataset's unit (the metabolic model sample.py simulated). Print the composed
+      config: --cfg job.

@@ -29,5 +29,21 @@ figures: true
 v_real: 1.25             # m/s, human PWS for the (alpha, beta) selection
 
 hydra:
+  help:
+    app_name: report.py
+    header: |
+      report.py: gather Hydra sweep directories (train.py, rollout.py, pws.py, optimize.py jobs)
+      into tables and figures: sweep_summary.csv (one row per job: status, overrides, final
+      metrics), training curves, and whatever the jobs' results allow: the MEE (alpha, beta)
+      selection, optimum_table.csv, exo_landscape.csv (CoT change against kappa = 0, mean +- SE
+      over the jobs, e.g. one per rollout.phase0), the HEI response. Failed and missing jobs are
+      listed in report.json, never fatal.
+    footer: |
+      Examples:
+        python report.py sweeps=outputs/example/exo_effect     # rollout.py -m ... rollout.phase0=0.0,0.5
+        python report.py 'sweeps=[outputs/experiments/hei_ablation/rollout]' 'label_by=[reward]'
+        python report.py sweeps=outputs/experiments/mee_search/train 'metrics=[train/reward,mcn/loss_imr]'
+      CoT columns keep the rollouts' metabolic-model unit (exo_landscape.md names it). Print the
+      composed config: --cfg job.
   run:                   # conf/hydra/default.yaml's, suffixed: a report's dir stands out among the runs
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-report

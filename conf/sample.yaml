@@ -41,3 +41,23 @@ allow_extrapolation: false   # bounds beyond the generator's training ranges: a 
 speed_column: commanded      # dataset 'speed': commanded (from the ratios, as the optimiser) | measured
 progress: true               # tqdm bar over samples
 
+
+hydra:
+  help:
+    app_name: sample.py
+    header: |
+      sample.py: Latin-hypercube rollouts of a gait data generator over (stride_ratio, cadence_ratio,
+      kappa, delay [, severity]) -> a resumable CoT dataset for optimize.py and study.py (paper
+      Alg. 3, lines 1-5; docs/method.md sec. 13). Writes the dataset (manifest and one shard per
+      batch) and summary.json; a killed run resumes with the same command plus dataset_dir=<its dir>.
+    footer: |
+      Examples:
+        python sample.py generator=models/healthy_gems/generator.pt n_samples=512
+        python sample.py generator=models/healthy_gems/generator.pt n_samples=1536 'bounds.delay=[0,0.2]' seed=1
+        python sample.py generator=models/healthy_gems/generator.pt n_samples=256 method=grid   # 4^4 grid
+        python sample.py generator=models/healthy_gems/generator.pt groups_from_app=[mee] mee=umberger2010   # CoT in J/kg/m
+        python sample.py generator=models/healthy_gems/generator.pt dataset_dir=outputs/DATE/TIME/dataset   # resume
+      The box defaults to the paper's ranges (conf/env/walk.yaml, conf/exo/gems.yaml) and must lie
+      inside the generator's training ranges (allow_extrapolation=true: a warning in the manifest).
+      The CoT is in the simulation's metabolic model's unit (J/kg/m for umberger2010 or bhargava2004,
+      "<model> units/kg/m" for alpha_beta and sum_squared). Print the composed config: --cfg job.

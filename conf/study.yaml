@@ -44,3 +44,19 @@ optimizer:
 
 seed: 0
 torch_threads: 1
+
+hydra:
+  help:
+    app_name: study.py
+    header: |
+      study.py: the pathology-severity study (paper App. "Optimal exoskeleton gain trends in
+      pathological gait"; docs/method.md sec. 14): per preset and seed, a CoT surrogate fitted to a
+      sample.py dataset of a pathology generator, the optimal gain (N m) at each severity over
+      speeds_kmh, its slope and R^2 against severity, and the CoT's coefficient of variation.
+      Writes pathology_fits.csv, pathology_optimal_gain.csv, two figures and study_summary.json.
+    footer: |
+      Examples:
+        python study.py 'datasets={crouch: [outputs/crouch_s1/dataset, outputs/crouch_s2/dataset]}' surrogate.epochs=2000
+        python study.py 'datasets={crouch: [DIR1], footdrop: [DIR2]}' severity_axis=raw 'speeds_kmh=[2.0,3.0]'
+      Each dataset needs a severity input (sample.py with a non-healthy generator adds it). Print
+      the composed config: --cfg job.

@@ -40,6 +40,7 @@ import numpy as np
 
 from exoplore.analysis.exo_landscape import exo_landscape
 from exoplore.analysis.references import WHITTINGTON_THELEN_2009
+from exoplore.constants import CADENCE_RANGE  # the generators' training range of the cadence ratio
 from exoplore.sim.reference_gait import step_frequency, step_length
 from exoplore.tables import write_rows
 
@@ -53,7 +54,6 @@ REWARD_NAMES = {"hei": "r_HEI", "assist": "r_assist", "none": "no r_HEI"}
 # The shipped exo generators' training reward (their MODEL_CARD.md); a training job's directory
 # ``<reward>_seed<k>`` (launchers/hei_ablation.sh) names its own.
 SHIPPED_REWARDS = {"healthy_gems": "hei", "ablation_assist": "assist", "ablation_none": "none"}
-CADENCE_RANGE = (0.7, 1.4)  # the generators' training range of the cadence ratio (conf/env/walk.yaml)
 
 # The paper's numbers (Sec. 3.2, Sec. 4 and the appendix table of correlations with the human
 # data); "here": the fold this repository measures for the same quantity (variable, d0, d1), if any.

@@ -165,7 +165,7 @@ def check_dataset(
     if sorted(conditions) != sorted(needed):
         raise ConfigError(
             f"conditions={conditions!r} is not allowed; allowed: a value for each non-control "
-            f"input of the dataset ({needed or 'none'}), e.g. conditions={{severity: 0.2}}"
+            f"input of the dataset ({needed or 'none'}), e.g. +conditions.severity=0.2"
         )
 
 
