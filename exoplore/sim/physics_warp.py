@@ -97,8 +97,6 @@ class WarpBackend(PhysicsBackend):
             raise ValueError(f"nsim={nsim}: must be >= 1")
         self.model, self.nsim = model, nsim
         self.device = resolve_device(device)
-        if graph and not self.device.startswith("cuda"):
-            raise ValueError(f"graph=True needs a CUDA device; physics device is {self.device!r}")
         names = tuple(dict.fromkeys((*fields, *ALWAYS)))
         with wp.ScopedDevice(self.device):
             # per-world muscle parameters (pathologies write them per simulation)
@@ -133,7 +131,7 @@ class WarpBackend(PhysicsBackend):
         self._unstable = np.zeros(nsim, bool)
         self._overflow_seen = np.zeros(nsim, np.int64)
         self._graph = None
-        self._use_graph = graph
+        self.use_graph = graph  # may be switched after construction (benchmarks/gpu_backend.py)
         self.forward()
 
     # --- warp side ------------------------------------------------------------------------------
@@ -165,7 +163,9 @@ class WarpBackend(PhysicsBackend):
         self._keep_acc_sensors(lambda: mjw.step1(m, d))
 
     def _advance_once(self) -> None:
-        if not self._use_graph:
+        if self.use_graph and not self.device.startswith("cuda"):
+            raise ValueError(f"use_graph=True needs a CUDA device; physics device is {self.device!r}")
+        if not self.use_graph:
             self._advance()
             return
         if self._graph is None:  # the first call compiles and runs; its capture replays after
