@@ -124,9 +124,14 @@ def test_pws_figures(tmp_path):
             lambda L, f: 3.0 + 2 * (L * f - 1.6) ** 2, np.linspace(0.4, 0.9, 6), np.linspace(1.5, 2.5, 6)
         ),
     }
-    rows = check_files(plot_pws_curves(res, tmp_path / "pws_curves.png"))
+    rows = check_files(plot_pws_curves(res, tmp_path / "pws_curves.png", cot_unit="alpha_beta units/kg/m"))
     pws_rows = {r[0]: float(r[2]) for r in rows[1:] if r[1] == "pws"}
     assert pws_rows["alpha=1.5"] == pytest.approx(res["alpha=1.5"].pws)
+    units = {r[0]: r[4] for r in rows[1:] if r[1] == "cot"}  # the simulated CoT's unit, the human's J/kg/m
+    assert (
+        units["alpha=1.5"] == "alpha_beta units/kg/m"
+        and units[next(k for k in units if "human" in k)] == "J/kg/m"
+    )
     pairs = [
         {"alpha": a, "beta": b, "n_runs": 2, "pws_mean": 1.9 - 0.4 * a + 0.02 * b, "pws_sd": 0.03}
         for a in (1.0, 1.5, 2.0)

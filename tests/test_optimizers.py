@@ -258,6 +258,7 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     assert table.size == 16 and np.all((table["kappa"] >= 0) & (table["kappa"] <= 21))
     np.testing.assert_allclose(table["speed"], np.linspace(0.6, 1.5, 16), atol=1e-6)
     assert summary["n_nan_dropped"] > 0  # the synthetic dataset includes failed rollouts
+    assert summary["cot_unit"] == "synthetic landscape units"
     model, meta = load_surrogate(tmp_path / "surrogate.pt")
     assert model.input_names == NAMES and meta["dataset_spec"]["n_samples"] == 1500
     # the baseline: the saved surrogate itself at each optimal gait with the exo off

@@ -62,6 +62,7 @@ def write_pws(job: Path, pws: float) -> None:
                 "cot_min": 3.3,
                 "step_length": 0.6,
                 "step_frequency": 2.0,
+                "units": {"pws": "m/s", "cot": "J/kg/m"},
             }
         )
     )
@@ -132,6 +133,7 @@ def test_summary_table_final_metrics_and_pws_selection(mee_sweep, tmp_path):
     # last logged value: 0.3 + alpha + seed
     assert [float(r["final/train/reward"]) for r in ok] == pytest.approx([1.3, 2.3, 2.3, 3.3])
     assert [float(r["pws"]) for r in ok] == [1.10, 1.20, 1.40, 1.30]
+    assert {r["cot_min_unit"] for r in ok} == {"J/kg/m"}  # pws.json's units
     assert rows[5]["final/train/reward"] == "" and rows[2]["error"] == "config error: boom"
     assert doc["counts"] == {"ok": 4, "failed": 1, "missing": 1, "interrupted": 0}
     # Alg. 1 table: mean PWS per alpha over seeds, |mean - 1.25| decides
@@ -250,6 +252,7 @@ def test_optimum_table_with_labels_and_conditions(tmp_path):
             w = csv.writer(fh)
             w.writerow(["speed", "stride_ratio", "cadence_ratio", "kappa", "delay", "cot"])
             w.writerows([[0.8, 0.8, 0.8, 5.0 + num, 0.3, 3.1], [1.2, 1.0, 1.0, 9.0 + num, 0.2, 3.0]])
+        (job / "summary.json").write_text(json.dumps({"cot_unit": "J/kg/m"}))
     out = tmp_path / "report"
     doc = build_report(sweep, out)
     rows = read_rows(out / "optimum_table.csv")
@@ -260,6 +263,7 @@ def test_optimum_table_with_labels_and_conditions(tmp_path):
         ("mse", 1.2, 10.0),
     ]
     assert {r["condition/severity"] for r in rows} == {"0.2"}
+    assert {r["cot_unit"] for r in rows} == {"J/kg/m"}  # optimize.py's summary.json
     assert Path(doc["files"]["optimum_vs_speed"]).is_file()
     assert "mee_selection" in doc["skipped"]
 

@@ -16,6 +16,7 @@ import pytest
 import torch
 
 import exoplore.apps.sample as app
+from exoplore.apps.fitting import dataset_cot_unit
 from exoplore.apps.generator import validate_eval
 from exoplore.optimize.dataset import DatasetSpec, done_indices, load_dataset, read_status, shard_paths
 from exoplore.optimize.lhs import DEFAULT_BOUNDS, latin_hypercube
@@ -181,7 +182,9 @@ def test_cot_rows_land_on_their_index_and_failures_are_counted_by_reason(generat
     assert summary["n_failed"] == int((~ok).sum()) and summary["n_valid"] == int(ok.sum())
     status = read_status(tmp_path / "ds")
     np.testing.assert_allclose(status["cot_cv"][ok], 0.01 * stride[ok])
-    assert json.loads((tmp_path / "ds" / "sample_summary.json").read_text())["n_done"] == n
+    stored = json.loads((tmp_path / "ds" / "sample_summary.json").read_text())
+    assert stored["n_done"] == n and stored["cot_unit"] == "alpha_beta units/kg/m"
+    assert dataset_cot_unit(tmp_path / "ds") == stored["cot_unit"]  # what optimize.py and study.py report
 
 
 def test_a_status_file_without_its_shard_is_ignored(generator_path, tmp_path):

@@ -129,9 +129,15 @@ def plot_speed_measures(
 
 
 def plot_pws_curves(
-    results: Mapping[str, object], png: str | os.PathLike, show_human: bool = True, ylabel: str = "CoT"
+    results: Mapping[str, object],
+    png: str | os.PathLike,
+    show_human: bool = True,
+    ylabel: str = "CoT",
+    cot_unit: str = "",
 ) -> dict[str, Path]:
-    """Speed-CoT curves of several evalPWS results (:class:`~exoplore.analysis.pws.PWSResult`), PWS marked."""
+    """Speed-CoT curves of several evalPWS results (:class:`~exoplore.analysis.pws.PWSResult`), PWS
+    marked. The CSV's ``cot_unit`` column is the CoT's unit: ``cot_unit`` for the results, J/kg/m
+    for the human curve."""
     if not results:
         raise ValueError("plot_pws_curves needs at least one result")
     png_p, csv_p = _paths(png)
@@ -140,22 +146,23 @@ def plot_pws_curves(
     for label, r in results.items():
         (line,) = ax.plot(r.curve_speed, r.curve_cot, "-o", ms=3, label=f"{label} (PWS {r.pws:.2f} m/s)")
         ax.plot([r.pws], [r.cot_min], "*", ms=12, color=line.get_color())
-        rows += [[label, "cot", a, b] for a, b in zip(r.curve_speed, r.curve_cot, strict=True)]
-        rows.append([label, "pws", r.pws, r.cot_min])
+        rows += [[label, "cot", a, b, cot_unit] for a, b in zip(r.curve_speed, r.curve_cot, strict=True)]
+        rows.append([label, "pws", r.pws, r.cot_min, cot_unit])
     if show_human:
         v = np.concatenate([np.asarray(r.curve_speed) for r in results.values()])
         grid = np.linspace(max(0.2, v.min()), v.max(), 60)
         ax.plot(grid, ralston_cot(grid), "k--", lw=1, label="human (Ralston 1958)")
         ax.axvline(PWS_HUMAN, color="0.5", ls=":", lw=1)
         rows += [
-            [f"human: {RALSTON_SOURCE}", "cot", a, b] for a, b in zip(grid, ralston_cot(grid), strict=True)
+            [f"human: {RALSTON_SOURCE}", "cot", a, b, "J/kg/m"]
+            for a, b in zip(grid, ralston_cot(grid), strict=True)
         ]
-        rows.append(["human PWS", "pws", PWS_HUMAN, float("nan")])
+        rows.append(["human PWS", "pws", PWS_HUMAN, float("nan"), ""])
     ax.set_xlabel("walking speed (m/s)")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    return _save(fig, png_p, csv_p, ["series", "variable", "speed", "value"], rows)
+    return _save(fig, png_p, csv_p, ["series", "variable", "speed", "value", "cot_unit"], rows)
 
 
 def plot_cycle_curves(

@@ -11,8 +11,10 @@ keyword arguments, checked by building them).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from omegaconf import DictConfig, OmegaConf
@@ -150,3 +152,12 @@ def fit_cot_surrogate(data: Any, cfg: Mapping, fit_cfg: FitConfig) -> Any:
         config=fit_cfg,
         target=cfg["surrogate"].get("target", "cot"),
     )
+
+
+def dataset_cot_unit(path: str | Path) -> str | None:
+    """The unit of a CoT dataset's CoT, which the surrogate's outputs keep: what sample.py wrote
+    beside the dataset (``cot_unit`` of its sample_summary.json); None where it wrote none."""
+    try:
+        return json.loads((Path(path) / "sample_summary.json").read_text()).get("cot_unit")
+    except (OSError, ValueError, AttributeError):
+        return None

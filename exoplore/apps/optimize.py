@@ -24,7 +24,14 @@ from omegaconf import MISSING, DictConfig
 
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
-from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
+from exoplore.apps.fitting import (
+    CommonSchema,
+    check_fit,
+    check_gait,
+    dataset_cot_unit,
+    fit_cot_surrogate,
+    settings_of,
+)
 from exoplore.config import ConfigError, check, check_seed
 from exoplore.constants import CONTROL_KEYS
 from exoplore.optimize.landscape_check import read_landscape
@@ -353,7 +360,9 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
     result.to_csv(out_dir / "optimum.csv")
     write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
     check = check_against_landscapes(main.model, data, cfg, out_dir)
-    return write_summary(main, result, data, out_dir, raw_effect, check)
+    path = cfg["dataset"]["path"]
+    unit = "synthetic landscape units" if path == "synthetic" else dataset_cot_unit(path)
+    return write_summary(main, result, data, out_dir, raw_effect, check, unit)
 
 
 def check_against_landscapes(model, data: CoTDataset, cfg: Mapping, out_dir: Path) -> dict | None:
@@ -457,6 +466,7 @@ def write_summary(
     out_dir: Path,
     raw_effect: list[dict],
     landscape_check: dict | None = None,
+    cot_unit: str | None = None,
 ) -> dict:
     from exoplore.optimize.optimizers import total_variation
 
@@ -469,6 +479,7 @@ def write_summary(
         "fit_s": main.wall_s,
         "optimizer": result.optimizer,
         "objective": result.objective,
+        "cot_unit": cot_unit,  # of the CoT in optimum.csv and the figures' CSVs (the dataset's)
         "cot_scale": data.typical_cot,  # the objective's CoT unit (the lambdas are fractions of it)
         "optimize_s": result.wall_s,
         "tv_kappa": total_variation(result.kappa),

@@ -210,7 +210,9 @@ def eval_generator_pws(
     result = (rollout_fn or rollout)(
         generator, sim, pws_samples(cfg), options=RolloutOptions.from_config(cfg.rollout), progress=progress
     )
-    rows = measures_rows(result)
+    mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
+    unit = cot_unit(mee["name"])
+    rows = measures_rows(result, unit)
     write_rows(out / "pws_points.csv", rows)
     L, f, cot = grid_gait(cfg, result)
     counts = summarize(result.measures)
@@ -221,8 +223,6 @@ def eval_generator_pws(
             f"{counts['n_no_progress']} no progress); points in {out / 'pws_points.csv'}"
         )
     pws = eval_pws(L, f, cot, method=cfg.method, bin_width=cfg.bin_width)
-    mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
-    unit = cot_unit(mee["name"])
     meta = {
         "generator": str(generator_path),
         "speed_from": cfg.speed_from,
@@ -253,7 +253,9 @@ def write_pws_figures(cfg: DictConfig, result: RolloutResult, pws, unit: str, ou
     from exoplore.analysis.figures import plot_pws_curves
 
     joules = unit == "J/kg/m"
-    plot_pws_curves({"simulation": pws}, out / "pws_curve.png", show_human=joules, ylabel=f"CoT ({unit})")
+    plot_pws_curves(
+        {"simulation": pws}, out / "pws_curve.png", show_human=joules, ylabel=f"CoT ({unit})", cot_unit=unit
+    )
     write_speed_measures(result, out / "speed_measures.png", cfg.bin_width, show_cot_human=joules)
 
 

@@ -46,6 +46,7 @@ def summary_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
             pws = read_json(r.file("pws.json"))
             if "pws" in pws:
                 row["pws"], row["cot_min"] = to_float(pws.get("pws")), to_float(pws.get("cot_min"))
+                row["cot_min_unit"] = (pws.get("units") or {}).get("cot", "")
             for k, v in read_json(r.file("summary.json")).items():
                 if isinstance(v, (int, float)) and not isinstance(v, bool):
                     row[f"summary/{k}"] = v
@@ -108,6 +109,7 @@ def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
         conditions = (
             OmegaConf.to_container(conditions) if OmegaConf.is_config(conditions) else (conditions or {})
         )
+        unit = read_json(r.file("summary.json")).get("cot_unit") or ""  # of optimum.csv's CoT
         for row in read_csv(path):
             rows.append(
                 {
@@ -116,6 +118,7 @@ def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
                     **{k: label_value(r, k) for k in keys},
                     **{f"condition/{k}": v for k, v in conditions.items()},
                     **{k: to_float(v) for k, v in row.items()},
+                    "cot_unit": unit,
                 }
             )
     return rows

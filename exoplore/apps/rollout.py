@@ -353,7 +353,8 @@ def run_rollout(
         "validation": {},
         "gait_features": {},
     }
-    measures = measures_rows(result)
+    unit = cot_unit(str(OmegaConf.select(plan.sim, "mee.name", default="alpha_beta")))
+    measures = measures_rows(result, unit)
     human = human_cycle_reference(n_points=result.options.cycle_options().n_points, dataset=cfg.human_data)
     for i, m in enumerate(result.measures):
         if m.valid:
@@ -377,7 +378,6 @@ def run_rollout(
         summary["n_fell"],
         out,
     )
-    unit = cot_unit(str(OmegaConf.select(plan.sim, "mee.name", default="alpha_beta")))
     for i, row in enumerate(measures):
         log.info("sample %d: %s", i, closing_line(row, unit))
     return summary

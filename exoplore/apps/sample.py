@@ -10,10 +10,12 @@
    with the same command plus ``dataset_dir=...`` and ends with exactly ``n_samples`` samples;
    one writer at a time holds it and the run dir (exoplore/apps/runlock.py);
 3. the missing indices in batches of ``env.num_envs``: one deterministic batched rollout each
-   (:func:`exoplore.rollout.runner.rollout` on one env built once), CoT per sample in J/(kg m)
-   (``GaitMeasures.cot_per_kg``; NaN for a fall / too few cycles / no progress), one atomic
-   shard per batch (:class:`CoTShardWriter`);
-4. ``summary.json`` (in the run dir, copied into the dataset dir as ``sample_summary.json``).
+   (:func:`exoplore.rollout.runner.rollout` on one env built once), CoT per sample per kg
+   (``GaitMeasures.cot_per_kg``; NaN for a fall / too few cycles / no progress) in the unit of
+   the simulation's metabolic model (J/kg/m for a physical one, "<model> units/kg/m" otherwise;
+   docs/method.md sec. 11), one atomic shard per batch (:class:`CoTShardWriter`);
+4. ``summary.json`` (in the run dir, copied into the dataset dir as ``sample_summary.json``;
+   ``cot_unit`` names the CoT's unit).
 
 Every input is checked before step 2 (:func:`check_sampling`): the box must lie inside the
 generator's training ranges (exoplore/rollout/ranges.py) unless ``allow_extrapolation=true``, whose
@@ -59,6 +61,7 @@ from exoplore.apps.runlock import LOCK_FILE, run_dir_lock
 from exoplore.atomic import TMP_SUFFIX
 from exoplore.config import ConfigError, check
 from exoplore.constants import CONTROL_KEYS, EXO_KEYS, GAIT_KEYS, SAMPLE_KEYS, SEVERITY
+from exoplore.mee.base import cot_unit
 from exoplore.optimize.dataset import (
     MANIFEST,
     CoTShardWriter,
@@ -440,6 +443,7 @@ def write_summary(cfg: DictConfig, plan: SamplingPlan, stats: SamplingStats, out
         "dataset_dir": str(dataset_dir),
         "generator": str(cfg.generator),
         "inputs": list(spec.input_names),
+        "cot_unit": cot_unit(str(OmegaConf.select(plan.sim, "mee.name", default="alpha_beta"))),
         "bounds": spec.bounds,
         "method": spec.method,
         "seed": spec.seed,

@@ -25,7 +25,8 @@ surrogate's residuals over the mean CoT (variation the inputs do not explain); `
 std/mean of the raw CoT across the dataset's valid samples (includes the variation due to speed
 and gain, so it mostly compares datasets drawn from the same box).
 
-Outputs in ``out_dir``: ``pathology_optimal_gain.csv`` (one row per preset, seed and severity),
+Outputs in ``out_dir``: ``pathology_optimal_gain.csv`` (one row per preset, seed and severity;
+``mean_cot`` in the dataset's unit, ``mean_cot_unit``, empty where sample.py recorded none),
 ``pathology_fits.csv`` (the table: one row per preset and seed), ``pathology_gain_vs_severity.png``
 (one panel per preset, one line per seed with its R^2), ``pathology_cv.png`` and
 ``study_summary.json``.
@@ -46,7 +47,14 @@ from omegaconf import MISSING
 
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
-from exoplore.apps.fitting import CommonSchema, check_fit, check_gait, fit_cot_surrogate, settings_of
+from exoplore.apps.fitting import (
+    CommonSchema,
+    check_fit,
+    check_gait,
+    dataset_cot_unit,
+    fit_cot_surrogate,
+    settings_of,
+)
 from exoplore.constants import SEVERITY
 from exoplore.optimize.speed import stride_interval
 from exoplore.registry import build
@@ -234,8 +242,10 @@ def study_one(
         **cot_variability(data, path, fit.model),
         surrogate_val_rmse=float(fit.val_rmse),
     )
+    unit = dataset_cot_unit(path)  # of mean_cot
     rows = [
         {"preset": preset, "seed": seed, "dataset": str(path), "severity_axis_value": float(xi), **r}
+        | {"mean_cot_unit": unit}
         for xi, r in zip(x, curve, strict=True)
     ]
     log.info(
