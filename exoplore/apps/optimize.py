@@ -269,15 +269,22 @@ def raw_exo_effect(data: CoTDataset, out_dir: Path) -> list[dict[str, float]]:
     return rows
 
 
+def cot_unit_of(cfg: Mapping) -> str | None:
+    """The unit of the dataset's CoT (:func:`dataset_cot_unit`): the surrogate's CoT keeps it."""
+    path = cfg["dataset"]["path"]
+    return "synthetic landscape units" if path == "synthetic" else dataset_cot_unit(path)
+
+
 def fit(data: CoTDataset, cfg: Mapping, fit_cfg: FitConfig) -> FitResult:
     res = fit_cot_surrogate(data, cfg, fit_cfg)
     log.info(
-        "surrogate (lambda_grad=%g): best epoch %d of %d, val loss %.4g, val RMSE %.4g, %.1f s",
+        "surrogate (lambda_grad=%g): best epoch %d of %d, val loss %.4g, val RMSE %.4g %s, %.1f s",
         fit_cfg.lambda_grad,
         res.best_epoch,
         res.epochs_run,
         res.val_loss,
         res.val_rmse,
+        cot_unit_of(cfg) or "dataset units",
         res.wall_s,
     )
     return res
@@ -360,9 +367,7 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
     result.to_csv(out_dir / "optimum.csv")
     write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
     check = check_against_landscapes(main.model, data, cfg, out_dir)
-    path = cfg["dataset"]["path"]
-    unit = "synthetic landscape units" if path == "synthetic" else dataset_cot_unit(path)
-    return write_summary(main, result, data, out_dir, raw_effect, check, unit)
+    return write_summary(main, result, data, out_dir, raw_effect, check, cot_unit_of(cfg))
 
 
 def check_against_landscapes(model, data: CoTDataset, cfg: Mapping, out_dir: Path) -> dict | None:

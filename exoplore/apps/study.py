@@ -103,7 +103,8 @@ class SeedFit:
     cv_cycles: float
     cv_residual: float
     cv_samples: float
-    surrogate_val_rmse: float
+    surrogate_val_rmse: float  # in the dataset's CoT unit
+    cot_unit: str | None = None  # that unit (sample.py's sample_summary.json); None: not recorded
 
 
 def neutral_severity(preset: str, overrides: Mapping[str, float] | None = None) -> float:
@@ -241,21 +242,22 @@ def study_one(
         trend="rises" if line.slope > 0 else "falls",
         **cot_variability(data, path, fit.model),
         surrogate_val_rmse=float(fit.val_rmse),
+        cot_unit=dataset_cot_unit(path),
     )
-    unit = dataset_cot_unit(path)  # of mean_cot
     rows = [
         {"preset": preset, "seed": seed, "dataset": str(path), "severity_axis_value": float(xi), **r}
-        | {"mean_cot_unit": unit}
+        | {"mean_cot_unit": fit_row.cot_unit}
         for xi, r in zip(x, curve, strict=True)
     ]
     log.info(
-        "%s %s: optimal gain %s with severity, slope %.3g Nm/unit, R^2 %.3f (val RMSE %.3g)",
+        "%s %s: optimal gain %s with severity, slope %.3g Nm/unit, R^2 %.3f (val RMSE %.3g %s)",
         preset,
         seed,
         fit_row.trend,
         fit_row.slope,
         fit_row.r2,
         fit_row.surrogate_val_rmse,
+        fit_row.cot_unit or "dataset units",
     )
     return fit_row, rows
 
