@@ -77,5 +77,5 @@ hydra:
         python optimize.py dataset.path=outputs/DATE/TIME/dataset surrogate_loss=mse optimizer.name=adam optimizer.n_starts=256
         python optimize.py dataset.path=outputs/DATE/TIME/dataset 'speeds=[0.8,1.0,1.2]' +conditions.severity=0.2   # a pathology dataset
         python optimize.py dataset.path=outputs/DATE/TIME/dataset 'check_landscape=[outputs/DATE/TIME-report/exo_landscape.csv]'
-      The CoT keeps the dataset's unit (the metabolic model sample.py simulated). Print the composed
-      config: --cfg job.
+      The CoT keeps the dataset's unit (the metabolic model sample.py simulated; summary.json's
+      cot_unit names it). Print the composed config: --cfg job.

@@ -43,7 +43,8 @@ hydra:
         python report.py sweeps=outputs/example/exo_effect     # rollout.py -m ... rollout.phase0=0.0,0.5
         python report.py 'sweeps=[outputs/experiments/hei_ablation/rollout]' 'label_by=[reward]'
         python report.py sweeps=outputs/experiments/mee_search/train 'metrics=[train/reward,mcn/loss_imr]'
-      CoT columns keep the rollouts' metabolic-model unit (exo_landscape.md names it). Print the
-      composed config: --cfg job.
+      CoT columns keep the jobs' metabolic-model unit, named beside them (sweep_summary.csv
+      cot_min_unit, optimum_table.csv cot_unit, the header of exo_landscape.md). Print the composed
+      config: --cfg job.
   run:                   # conf/hydra/default.yaml's, suffixed: a report's dir stands out among the runs
     dir: outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}-report

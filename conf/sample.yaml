@@ -60,4 +60,5 @@ hydra:
       The box defaults to the paper's ranges (conf/env/walk.yaml, conf/exo/gems.yaml) and must lie
       inside the generator's training ranges (allow_extrapolation=true: a warning in the manifest).
       The CoT is in the simulation's metabolic model's unit (J/kg/m for umberger2010 or bhargava2004,
-      "<model> units/kg/m" for alpha_beta and sum_squared). Print the composed config: --cfg job.
+      "<model> units/kg/m" for alpha_beta and sum_squared), named by summary.json's cot_unit.
+      Print the composed config: --cfg job.

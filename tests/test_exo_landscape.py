@@ -11,6 +11,7 @@ import pytest
 
 from exoplore.analysis.exo_landscape import exo_landscape, plot_exo_landscape
 from exoplore.apps.report import build_report
+from exoplore.optimize.landscape_check import read_landscape
 from tests.test_report import make_job, read_rows, rollout_sweep, write_multirun
 
 NAN = math.nan
@@ -235,6 +236,9 @@ def test_report_writes_the_exo_landscape(tmp_path, figures):
     assert [float(r["metabolic_power_change_pct_mean"]) for r in table] == pytest.approx([-7.5, 10.0])
     assert (out / "exo_landscape.png").is_file() == figures
     assert ("exo_landscape_png" in doc["files"]) == figures
+    assert {r["cot_per_kg_unit"] for r in table} == {"alpha_beta units/kg/m"}  # the jobs' mee (none: default)
+    cells = read_landscape(out / "exo_landscape.csv")  # what optimize.py check_landscape= reads
+    assert [c["cot_change_pct_mean"] for c in cells] == pytest.approx([-7.5, 15.0])
 
 
 def test_report_without_an_exo_grid_skips_it(tmp_path):

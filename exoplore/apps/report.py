@@ -284,14 +284,16 @@ def add_exo_landscape(
         log.warning(
             "exo_landscape pools the rollouts of %d generators: %s", len(generators), sorted(generators)
         )
-    rows = exo_landscape(tables)  # not empty: each table alone gives rows
+    unit = cot_unit_of(sources)
+    # not empty: each table alone gives rows; the absolute CoT columns are in the rollouts' unit
+    rows = [{**row, "cot_per_kg_unit": unit} for row in exo_landscape(tables)]
     if figures:  # the PNG and, beside it, the same table
         paths = plot_exo_landscape(rows, out / "exo_landscape.png")
         files["exo_landscape"], files["exo_landscape_png"] = str(paths["csv"]), str(paths["png"])
     else:
         files["exo_landscape"] = str(write_rows(out / "exo_landscape.csv", rows))
     md = out / "exo_landscape.md"
-    md.write_text(landscape_markdown(rows, cot_unit_of(sources)))
+    md.write_text(landscape_markdown(rows, unit))
     files["exo_landscape_md"] = str(md)
 
 

@@ -20,10 +20,12 @@ from exoplore.constants import CONTROL_KEYS
 from exoplore.optimize.lhs import Box
 
 REQUIRED = (*CONTROL_KEYS, "cot_change_pct_mean", "cot_change_pct_se")
+TEXT_COLUMNS = ("cot_per_kg_unit",)  # report.py's: the unit of the absolute CoT columns
 
 
 def read_landscape(path: str | Path) -> list[dict[str, float]]:
-    """The rows of an ``exo_landscape.csv`` as numbers (empty or 'nan' cells are NaN)."""
+    """The rows of an ``exo_landscape.csv`` as numbers (empty or 'nan' cells are NaN), without its
+    text columns (:data:`TEXT_COLUMNS`)."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"check_landscape={str(path)!r}: no such file (need an exo_landscape.csv)")
@@ -35,7 +37,13 @@ def read_landscape(path: str | Path) -> list[dict[str, float]]:
         rows = []
         for i, row in enumerate(reader, start=2):
             try:
-                rows.append({k: float(v) if v not in ("", None) else math.nan for k, v in row.items()})
+                rows.append(
+                    {
+                        k: float(v) if v not in ("", None) else math.nan
+                        for k, v in row.items()
+                        if k not in TEXT_COLUMNS
+                    }
+                )
             except ValueError:
                 raise ValueError(f"{path}, line {i}: a cell is not a number: {row}") from None
     if not rows:
