@@ -245,6 +245,7 @@ def test_report_writes_the_hei_response(tmp_path, figures):
     ]
     # RMS moment: (2 + 3) / 2 = 2.5 and (4 + 6) / 2 = 5: fold 2.0
     assert [float(r["rms_moment"]) for r in table] == pytest.approx([2.5, 5.0])
+    assert {r["cot_per_kg_unit"] for r in table} == {"J/kg/m"}  # the jobs measured with umberger2010
     (fold,) = [f for f in read_rows(out / "hei_response_folds.csv") if float(f["delay_from"]) == 0.05]
     assert float(fold["rms_moment_fold"]) == pytest.approx(2.0)
     assert float(fold["mean_assist_power_fold"]) == pytest.approx(2.0)

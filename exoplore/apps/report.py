@@ -359,11 +359,14 @@ def add_hei_response(
     comparison = hr.paper_comparison(folds)
     if figures:
         files["hei_response_png"] = str(hr.plot_hei_response(rows, out / "hei_response.png")["png"])
-    files["hei_response"] = str(write_rows(out / "hei_response.csv", rows))
+    unit = cot_unit_of(sources)  # of the absolute CoT columns
+    files["hei_response"] = str(
+        write_rows(out / "hei_response.csv", [{**r, "cot_per_kg_unit": unit} for r in rows])
+    )
     files["hei_response_folds"] = str(write_rows(out / "hei_response_folds.csv", folds))
     files["hei_response_paper"] = str(write_rows(out / "hei_response_paper.csv", comparison))
     for name, text in (
-        ("hei_response.md", hr.response_markdown(rows, cot_unit_of(sources))),
+        ("hei_response.md", hr.response_markdown(rows, unit)),
         ("hei_response_folds.md", hr.folds_markdown(folds)),
         ("hei_response_paper.md", hr.comparison_markdown(comparison)),
     ):
