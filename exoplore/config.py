@@ -191,6 +191,10 @@ class EnvConfig:
     # absolute: the stable PD damps the joint velocity (the authors' implementation); tracking:
     # it damps the error against the reference's velocity (Tan et al. 2011), a departure
     pd_damping: str = "absolute"
+    # the MCN sees each half cycle in one frame: in the second half (phase >= 0.5) its input
+    # (A, tau) is mirrored and its activations mirrored back, as the authors mirror state,
+    # action, activations and exo history; false: one frame for the whole cycle
+    mirror_mcn: bool = True
     phase0_sampler: Phase0SamplerConfig = field(default_factory=Phase0SamplerConfig)
 
     def __post_init__(self) -> None:

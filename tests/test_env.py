@@ -189,8 +189,9 @@ def test_make_env_from_composed_config_and_truncation(compose):
 
 def test_control_step_fast_paths_match_the_reference_computations(env4, monkeypatch):
     """At the env's own states: the sparse stable PD equals the reference LU solve of the
-    dense M; the dense A handed to the MCN is the reference muscle map's A in float32; the kept
-    tuple's A is exactly the float64 reference A of one substep of that control step."""
+    dense M; the dense A handed to the MCN is the reference muscle map's A in float32 (in the
+    MCN's frame); the kept tuple's A is exactly the float64 reference A of one substep of that
+    control step."""
     sim = env4.sim
     spd, fast_pd, mcn_fn, step = sim.spd, sim.spd.torque_csr, sim.activation_fn, sim.control_step
     pd_err, a_err, refs, outs = [], [], [], []
@@ -205,7 +206,10 @@ def test_control_step_fast_paths_match_the_reference_computations(env4, monkeypa
         return tau
 
     def checked_mcn(A, tau_active):
-        refs.append(sim.muscle_map.from_backend(sim.backend).A)
+        ref = sim.muscle_map.from_backend(sim.backend).A
+        mirrored = sim._mcn_mirrored  # env.mirror_mcn: these sims' MCN works in the mirrored frame
+        ref[mirrored] = sim.mcn_frame.matrix(ref[mirrored])
+        refs.append(ref)
         a_err.append(np.abs(A - refs[-1].astype(np.float32)).max() if A.dtype == np.float32 else np.inf)
         return mcn_fn(A, tau_active)
 

@@ -117,3 +117,72 @@ def test_symmetric_standing_pose_maps_to_itself(env):
     q = np.stack([human.standing_qpos] * 2)
     obs = _obs(env, q, np.zeros((2, human.model.nv)), np.zeros(2, bool))
     np.testing.assert_allclose(env.layout.mirror(obs[0]), obs[0], atol=2e-3)
+
+
+def _mirrored_pair(env, phase):
+    """Sims 0 and 1 on mirror-image walking states (the reference pose and velocity at ``phase``
+    and its mirror), sim 1 half a cycle on, so that its MCN sees it mirrored."""
+    s = env.sim
+    phases = np.array([phase, phase + 0.5])
+    env.set_params(stride_ratio=1.0, cadence_ratio=1.0, kappa=0.0, delay=0.0, phase0=phases)
+    env.reset()
+    mirror = PoseMirror(s.human)
+    q, v = s.backend.qpos[0].copy(), s.backend.qvel[0].copy()
+    s.backend.reset(np.array([1]), mirror.qpos(q)[None], mirror.qvel(q, v)[None])
+
+
+def test_mcn_frame_is_an_involution(env):
+    frame = env.sim.mcn_frame
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(3, len(env.sim.leg_dofs), len(env.sim.muscles)))
+    np.testing.assert_array_equal(frame.matrix(frame.matrix(A)), A)
+    # a muscle's moment arm on a DoF moves to its mirror muscle on the mirrored DoF
+    m, d = 5, 3
+    B = np.zeros_like(A[:1])
+    B[0, d, m] = 1.0
+    assert frame.matrix(B)[0, frame.legs.perm[d], frame.muscles[m]] == 1.0
+
+
+class _FirstSubstep:
+    """An rng stand-in: every sim keeps the MCN tuple of substep 0."""
+
+    def integers(self, low, high, size):
+        return np.zeros(size, dtype=np.int64)
+
+
+def test_mirrored_mcn_sees_one_frame_and_keeps_what_it_saw(env):
+    """env.mirror_mcn: for a mirror-image pair, the second-half sim's MCN input is the mirror of
+    its world-frame input, i.e. the first sim's input (the pair starts exactly mirrored); its
+    activations come back mirrored, and its kept tuple is the input the MCN saw."""
+    s = env.sim
+    seen = []
+    w = np.random.default_rng(5).normal(size=(len(s.leg_dofs), len(s.muscles))) / 20.0
+
+    def mcn(A, tau):  # any map of (A, tau); deliberately not mirror-equivariant
+        seen.append((A.copy(), tau.copy()))
+        return 1.0 / (1.0 + np.exp(-(np.einsum("nlm,lm->nm", A, w) + tau @ w / 10.0)))
+
+    saved = (s.activation_fn, s.mirror_mcn, s.rng)
+    try:
+        s.activation_fn, s.rng = mcn, _FirstSubstep()
+        for mirror_mcn in (True, False):
+            s.mirror_mcn = mirror_mcn
+            _mirrored_pair(env, 0.2)
+            seen.clear()
+            out = s.control_step(np.zeros((2, s.n_pd + 1)))
+            A, tau = seen[0]
+            scale = np.abs(A[0]).max()
+            if mirror_mcn:
+                np.testing.assert_allclose(A[1], A[0], atol=1e-5 * scale)
+                np.testing.assert_allclose(out["A"][1], A[1], rtol=1e-6, atol=1e-6 * scale)
+                np.testing.assert_allclose(out["tau_mcn"] - out["b"], tau, rtol=1e-6, atol=1e-6)
+                A_last, tau_last = seen[-1]  # the last substep's input: its activations are applied
+                a1 = mcn(A_last[1:], tau_last[1:])
+                np.testing.assert_allclose(s.last_activation[1], s.mcn_frame.activations(a1)[0], rtol=1e-6)
+            else:  # one frame for the cycle: the pair's inputs are each other's mirror
+                np.testing.assert_allclose(s.mcn_frame.matrix(A[1:])[0], A[0], atol=1e-5 * scale)
+                assert np.abs(A[1] - A[0]).max() > 0.2 * scale
+                np.testing.assert_allclose(out["A"][1], A[1], rtol=1e-6, atol=1e-6 * scale)
+    finally:
+        s.activation_fn, s.mirror_mcn, s.rng = saved
+        env.clear_params()

@@ -16,6 +16,10 @@ phase_scale: 0.001
 # tracking = Kv damps the velocity error against the reference gait's velocity (Tan et al. 2011's
 # form; a departure from the authors that removes the PD's lag behind a moving target).
 pd_damping: absolute
+# Phase-based mirroring of the MCN (the authors'): in the second half of the cycle its input
+# (A, tau) is mirrored and its activations mirrored back, so it sees each half cycle in one frame,
+# like the policy; false evaluates it in one frame for the whole cycle (docs/method.md sec. 10).
+mirror_mcn: true
 # Curriculum (impl): gait parameters widen from the range means to uniform over these iterations.
 gait_spread_iters: [500, 2000]
 # Start phase of each episode: uniform over [0, 1) (paper), or adaptive: more starts in the phase

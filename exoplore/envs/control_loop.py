@@ -13,7 +13,10 @@ One control step (docs/method.md sec. 3):
    exo controller (100 Hz inside);
    ``tau_MCN = tau_PD[legs] - tau_exo[hips]`` (what the muscles must add, passive force
    included); muscle map ``(A, b)`` at the state; one batched MCN call
-   ``a = mcn(A, tau_MCN - b)`` (the passive muscle torque b counted once, here);
+   ``a = mcn(A, tau_MCN - b)`` (the passive muscle torque b counted once, here; with
+   ``env.mirror_mcn`` the sims whose control step starts in the second half of the cycle give
+   the MCN their mirrored A and torque and take its activations mirrored back, and keep their
+   tuple mirrored, so the MCN learns and acts in the policy's half-cycle frame);
    ``ctrl = [a, tau_PD[upper body], tau_exo]``; the root assist's force (if any) in
    ``qfrc_applied``; physics step; metabolic rate and exo power accumulated (averaged over the
    substeps); one ``(A, b, tau_MCN)`` tuple per sim kept at a substep drawn uniformly per sim
@@ -37,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exoplore.envs.mirror import SignedPermutation
+
 ACTION_CLIP = 10.0  # raw action range accepted (the action spec bounds)
 
 
@@ -55,6 +60,27 @@ MUSCLE_STATE = {
     "active_force": lambda sim, a, gain, bias: -gain * a,
     "passive_force": lambda sim, a, gain, bias: -bias,
 }
+
+
+@dataclass(frozen=True)
+class MCNFrame:
+    """The left/right mirror of the MCN's inputs and outputs: ``legs`` maps the rows of A (the
+    leg DoFs), ``muscles`` (a permutation) its columns and the activations."""
+
+    legs: SignedPermutation
+    muscles: np.ndarray
+
+    def torque(self, tau: np.ndarray) -> np.ndarray:
+        """(k, L) -> the mirrored (k, L)."""
+        return self.legs(tau)
+
+    def matrix(self, A: np.ndarray) -> np.ndarray:
+        """(k, L, M) -> the mirrored (k, L, M): rows and columns swap sides."""
+        return A[:, self.legs.perm][:, :, self.muscles] * self.legs.sign[:, None].astype(A.dtype)
+
+    def activations(self, a: np.ndarray) -> np.ndarray:
+        """(k, M) -> (k, M); the muscle permutation is its own inverse."""
+        return a[:, self.muscles]
 
 
 @dataclass
@@ -81,6 +107,13 @@ class _ControlStep:
             self.kept_A.reshape(len(self.kept_A), -1)[ids[:, None], dense_pos] = terms.slots[ids]
             self.kept_b[ids], self.kept_tau[ids] = terms.b[ids], tau_mcn[ids]
 
+    def mirror_tuples(self, ids: np.ndarray, frame: MCNFrame) -> None:
+        """The kept tuples of sims ``ids`` in the mirrored frame (what their MCN saw)."""
+        if ids.size:
+            self.kept_A[ids] = frame.matrix(self.kept_A[ids])
+            self.kept_b[ids] = frame.torque(self.kept_b[ids])
+            self.kept_tau[ids] = frame.torque(self.kept_tau[ids])
+
     def outputs(self, substeps: int, unstable: np.ndarray) -> dict[str, np.ndarray]:
         """:meth:`GaitSimulation.control_step`'s result: substep averages and the kept tuples."""
         return {
@@ -104,6 +137,7 @@ class ControlLoop:
         step = self._begin_step()
         for k in range(self.substeps):
             tau_exo = self._substep(k, step)
+        step.mirror_tuples(self._mcn_mirrored, self.mcn_frame)
         self.time += self.dt_control
         self.last_activation = self._ctrl[:, self.muscles].copy()
         self.exo_torque = tau_exo.copy()
@@ -114,6 +148,9 @@ class ControlLoop:
         if action.shape != (self.n, self.n_pd + 1):
             raise ValueError(f"action has shape {action.shape}; expected {(self.n, self.n_pd + 1)}")
         action = np.clip(np.nan_to_num(action), -ACTION_CLIP, ACTION_CLIP)
+        # the MCN's frame is the policy's: the one of the phase it observed before this step
+        mirrors = self.mirror_mcn and self.actuation == "muscles"
+        self._mcn_mirrored = np.flatnonzero(mirrors & (np.mod(self.phase, 1.0) >= 0.5))
         base = self.rate() * self.dt_control
         dphi = np.maximum(action[:, -1] * self.phase_scale, -base)
         self.phase += base + dphi
@@ -214,7 +251,15 @@ class ControlLoop:
     def _muscle_activations(self, terms, tau_active: np.ndarray, *_):
         """actuation=muscles: the MCN's activations for the torque the muscles must add (the bad
         sims and the step, the rest of ``_actuate``'s arguments, only matter to the ideal torques)."""
-        return self.activation_fn(terms.A, tau_active)
+        ids = self._mcn_mirrored
+        if not ids.size:
+            return self.activation_fn(terms.A, tau_active)
+        A, tau = self._A_mirrored, tau_active.copy()
+        np.copyto(A, terms.A)
+        A[ids], tau[ids] = self.mcn_frame.matrix(terms.A[ids]), self.mcn_frame.torque(tau_active[ids])
+        a = self.activation_fn(A, tau)
+        a[ids] = self.mcn_frame.activations(a[ids])
+        return a
 
     def _ideal_joint_torques(self, terms, tau_active: np.ndarray, bad: np.ndarray, step: _ControlStep):
         """actuation=torque: that torque applied directly on the leg DoFs, the muscles off."""

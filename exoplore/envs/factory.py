@@ -151,6 +151,7 @@ def make_simulation(
         actuation=env_cfg.actuation,
         task=env_cfg.task,
         pd_damping=env_cfg.pd_damping,
+        mirror_mcn=env_cfg.mirror_mcn,
         balance=make_balance(cfg.balance),
         phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
         seed=seed,

@@ -12,15 +12,16 @@ from collections.abc import Callable, Mapping
 import mujoco
 import numpy as np
 
-from exoplore.envs.control_loop import MUSCLE_STATE, ControlLoop, finite
+from exoplore.envs.control_loop import MUSCLE_STATE, ControlLoop, MCNFrame, finite
 
 # OBS_BODIES, ParamRanges, ParamSampler: also imported from here (the env, factory and tests)
 from exoplore.envs.indices import OBS_BODIES, SimIndices  # noqa: F401
+from exoplore.envs.mirror import joint_mirror
 from exoplore.envs.params import PARAM_NAMES, ParamRanges, ParamSampler  # noqa: F401
 from exoplore.sim.balance import BalanceFeedback
 from exoplore.sim.exo_controller import DelayedOutputFeedback
 from exoplore.sim.muscle_geometry import muscle_geometry
-from exoplore.sim.muscles import MuscleAffineMap
+from exoplore.sim.muscles import MuscleAffineMap, muscle_table
 from exoplore.sim.reference_gait import ReferenceGait, phase_rate, step_length, target_speed
 from exoplore.sim.stable_pd import StablePD
 from exoplore.sim.standing import StandingReference, quiet_standing_qpos
@@ -100,6 +101,7 @@ class GaitSimulation(ControlLoop):
         actuation: str = "muscles",
         task: str = "walk",
         pd_damping: str = "absolute",
+        mirror_mcn: bool = False,
         balance=None,
         phase0_sampler=None,
         seed: int = 0,
@@ -119,6 +121,7 @@ class GaitSimulation(ControlLoop):
         self.action_scale, self.phase_scale = float(action_scale), float(phase_scale)
         self.actuation, self.task = actuation, task
         self.tracks_velocity = pd_damping == "tracking"
+        self.mirror_mcn = bool(mirror_mcn)
         self.assist, self.pathology = assist, pathology
         self.rng = np.random.default_rng(seed + 1)
         self.params = ParamSampler(
@@ -160,6 +163,7 @@ class GaitSimulation(ControlLoop):
         self.spd = StablePD(kp, kv, self.dt)
         self.muscle_map = MuscleAffineMap(human, rows=human.leg_rows) if muscle_map is None else muscle_map
         self.related_rows = self.muscle_map.related_rows
+        self.mcn_frame = MCNFrame(joint_mirror(self.leg_names), muscle_table(human).mirror)
         # the pose every reset starts from (root, and the DoFs no reference drives)
         self.start_qpos = human.standing_qpos if self.task == "walk" else quiet_standing_qpos(human)
         self.reference = (
@@ -209,6 +213,8 @@ class GaitSimulation(ControlLoop):
         # 70k entries per substep), float64 for the observation's torque bounds
         self._A_mcn = np.zeros((n, nl, nm), dtype=np.float32)
         self._A_bounds = np.zeros((n, nl, nm))
+        self._A_mirrored = np.zeros((n, nl, nm), dtype=np.float32)  # env.mirror_mcn: the MCN's A
+        self._mcn_mirrored = np.zeros(0, dtype=np.int64)  # the sims the MCN sees mirrored this step
         self._pd_q = np.zeros((n, self.n_pd))
         self._pd_v = np.zeros((n, self.n_pd))
         self.qd_target = np.zeros((n, self.n_pd))  # pd_damping=tracking: the reference's velocity
