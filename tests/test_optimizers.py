@@ -1,6 +1,7 @@
 """Objective and optimisers: exact optima on analytic landscapes, a fitted surrogate on noisy data
 with outliers (Huber vs MSE), the lambda_1 / lambda_2 terms, and the optimize.py pipeline."""
 
+import csv
 import math
 from pathlib import Path
 
@@ -259,6 +260,9 @@ def test_optimize_app_writes_table_figures_and_surrogate(tmp_path):
     np.testing.assert_allclose(table["speed"], np.linspace(0.6, 1.5, 16), atol=1e-6)
     assert summary["n_nan_dropped"] > 0  # the synthetic dataset includes failed rollouts
     assert summary["cot_unit"] == "synthetic landscape units"
+    for name in ("optimum.csv", "landscape.csv", "optimum_vs_speed.csv"):  # each names its CoT's unit
+        with (tmp_path / name).open(newline="") as fh:
+            assert {r["cot_unit"] for r in csv.DictReader(fh)} == {"synthetic landscape units"}, name
     model, meta = load_surrogate(tmp_path / "surrogate.pt")
     assert model.input_names == NAMES and meta["dataset_spec"]["n_samples"] == 1500
     # the baseline: the saved surrogate itself at each optimal gait with the exo off

@@ -264,6 +264,7 @@ def test_optimum_table_with_labels_and_conditions(tmp_path):
     ]
     assert {r["condition/severity"] for r in rows} == {"0.2"}
     assert {r["cot_unit"] for r in rows} == {"J/kg/m"}  # optimize.py's summary.json
+    assert {r["cot_unit"] for r in read_rows(out / "optimum_vs_speed_plot.csv")} == {"J/kg/m"}
     assert Path(doc["files"]["optimum_vs_speed"]).is_file()
     assert "mee_selection" in doc["skipped"]
 

@@ -364,10 +364,11 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
     main = fit(data, cfg, fit_cfg)
     save_fit(main, data, cfg, fit_cfg, out_dir / "surrogate.pt")
     result = optimise(main.model, data, speeds, cfg)
-    result.to_csv(out_dir / "optimum.csv")
-    write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir)
+    unit = cot_unit_of(cfg)
+    result.to_csv(out_dir / "optimum.csv", unit or "")
+    write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir, unit or "")
     check = check_against_landscapes(main.model, data, cfg, out_dir)
-    return write_summary(main, result, data, out_dir, raw_effect, check, cot_unit_of(cfg))
+    return write_summary(main, result, data, out_dir, raw_effect, check, unit)
 
 
 def check_against_landscapes(model, data: CoTDataset, cfg: Mapping, out_dir: Path) -> dict | None:
@@ -423,9 +424,11 @@ def write_figures(
     cfg: Mapping,
     fit_cfg: FitConfig,
     out_dir: Path,
+    cot_unit: str = "",
 ) -> None:
     """The raw data and surrogates with other gradient penalties at the optimal gait of one speed
-    (landscape.png), and the optimum of each against speed (optimum_vs_speed.png)."""
+    (landscape.png), and the optimum of each against speed (optimum_vs_speed.png); their CSVs name
+    ``cot_unit``."""
     from exoplore.optimize.figures import (
         model_landscape,
         plot_landscapes,
@@ -460,8 +463,8 @@ def write_figures(
                 title=f"surrogate lambda_grad={lg:g}",
             )
         )
-    plot_landscapes(panels, v, out_dir / "landscape.png", out_dir / "landscape.csv")
-    plot_optimum_vs_speed(runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed.csv")
+    plot_landscapes(panels, v, out_dir / "landscape.png", out_dir / "landscape.csv", cot_unit)
+    plot_optimum_vs_speed(runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed.csv", cot_unit)
 
 
 def write_summary(

@@ -109,7 +109,7 @@ def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
         conditions = (
             OmegaConf.to_container(conditions) if OmegaConf.is_config(conditions) else (conditions or {})
         )
-        unit = read_json(r.file("summary.json")).get("cot_unit") or ""  # of optimum.csv's CoT
+        unit = read_json(r.file("summary.json")).get("cot_unit") or ""  # an optimum.csv without its own
         for row in read_csv(path):
             rows.append(
                 {
@@ -117,8 +117,8 @@ def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
                     "label": job_label(r, keys),
                     **{k: label_value(r, k) for k in keys},
                     **{f"condition/{k}": v for k, v in conditions.items()},
-                    **{k: to_float(v) for k, v in row.items()},
-                    "cot_unit": unit,
+                    **{k: to_float(v) for k, v in row.items() if k != "cot_unit"},
+                    "cot_unit": row.get("cot_unit") or unit,
                 }
             )
     return rows
@@ -134,8 +134,10 @@ def plot_optima(rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
             **{k: np.array([r[k] for r in sel]) for k in ("speed", *CONTROL_KEYS, "cot")}
         )
         runs[label].speeds = runs[label].speed
+    units = {r["cot_unit"] for r in rows}
+    unit = units.pop() if len(units) == 1 else "mixed units"
     return plot_optimum_vs_speed(
-        runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed_plot.csv"
+        runs, out_dir / "optimum_vs_speed.png", out_dir / "optimum_vs_speed_plot.csv", unit
     )
 
 

@@ -90,8 +90,11 @@ def model_landscape(
     return _normalise(title, kappa, delay, model.predict(x.reshape(-1, x.shape[-1])).reshape(kk.shape))
 
 
-def plot_landscapes(panels: Sequence[Landscape], speed: float, png: str | Path, csv_path: str | Path) -> Path:
-    """Side-by-side heat maps with one shared colour scale; CSV rows: panel, kappa, delay, cot, rel_%."""
+def plot_landscapes(
+    panels: Sequence[Landscape], speed: float, png: str | Path, csv_path: str | Path, cot_unit: str = ""
+) -> Path:
+    """Side-by-side heat maps with one shared colour scale; CSV rows: panel, kappa, delay, cot, rel_%
+    and ``cot_unit`` (the dataset's, empty when unknown)."""
     fig = Figure(figsize=(4.2 * len(panels), 3.6), layout="constrained")
     axes = fig.subplots(1, len(panels), squeeze=False)[0]
     vmax = max(float(np.nanmax(np.abs(p.relative))) for p in panels) or 1.0
@@ -104,7 +107,7 @@ def plot_landscapes(panels: Sequence[Landscape], speed: float, png: str | Path, 
     fig.savefig(png, dpi=120)
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["panel", "speed", "kappa", "delay", "cot", "relative_percent"])
+        w.writerow(["panel", "speed", "kappa", "delay", "cot", "relative_percent", "cot_unit"])
         for p in panels:
             for i, dt in enumerate(p.delay):
                 for j, k in enumerate(p.kappa):
@@ -116,15 +119,17 @@ def plot_landscapes(panels: Sequence[Landscape], speed: float, png: str | Path, 
                             round(float(dt), 6),
                             round(float(p.cot[i, j]), 6),
                             round(float(p.relative[i, j]), 4),
+                            cot_unit,
                         ]
                     )
     return Path(png)
 
 
 def plot_optimum_vs_speed(
-    results: Mapping[str, SpeedSweepResult], png: str | Path, csv_path: str | Path
+    results: Mapping[str, SpeedSweepResult], png: str | Path, csv_path: str | Path, cot_unit: str = ""
 ) -> Path:
-    """Optimal kappa (left axis, solid) and delay (right axis, dashed) per speed, one colour per run."""
+    """Optimal kappa (left axis, solid) and delay (right axis, dashed) per speed, one colour per run;
+    the CSV's ``cot_unit`` names the unit of its ``cot`` (empty when unknown)."""
     fig = Figure(figsize=(5.5, 3.6), layout="constrained")
     ax = fig.subplots()
     ax2 = ax.twinx()
@@ -139,8 +144,8 @@ def plot_optimum_vs_speed(
     fig.savefig(png, dpi=120)
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["run", "speed", "stride_ratio", "cadence_ratio", "kappa", "delay", "cot"])
+        w.writerow(["run", "speed", "stride_ratio", "cadence_ratio", "kappa", "delay", "cot", "cot_unit"])
         for label, r in results.items():
             for row in zip(r.speeds, r.stride_ratio, r.cadence_ratio, r.kappa, r.delay, r.cot, strict=True):
-                w.writerow([label, *(round(float(v), 6) for v in row)])
+                w.writerow([label, *(round(float(v), 6) for v in row), cot_unit])
     return Path(png)

@@ -67,13 +67,17 @@ class SpeedSweepResult:
             cols["reduction_pct"] = 100.0 * (1.0 - self.cot / self.cot_unassisted)
         return cols
 
-    def to_csv(self, path: str | Path) -> Path:
+    def to_csv(self, path: str | Path, cot_unit: str = "") -> Path:
+        """:meth:`table` as CSV, with ``cot_unit`` naming the unit of its CoT columns (the dataset's;
+        empty when unknown)."""
         path = Path(path)
         cols = self.table()
         with open(path, "w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(cols)
-            w.writerows(zip(*(np.round(v, 6) for v in cols.values()), strict=True))
+            w.writerow([*cols, "cot_unit"])
+            w.writerows(
+                [*row, cot_unit] for row in zip(*(np.round(v, 6) for v in cols.values()), strict=True)
+            )
         return path
 
 
