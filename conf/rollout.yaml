@@ -53,7 +53,7 @@ hydra:
       models/healthy_noexo) at the gaits and exo settings you give. Writes measures.csv (speed,
       CoT, step length, cadence, exo moment and power per sample), trajectories, gait-cycle figures
       against human data, a video and summary.json into the run dir, and logs one line per sample:
-      its speed and its CoT with the unit (measures.csv: cot_per_kg_unit).
+      its speed and its CoT with the unit (measures.csv: cot_unit, cot_per_kg_unit).
     footer: |
       Examples:
         python rollout.py                                       # the shipped walker at the reference gait

@@ -63,7 +63,9 @@ def test_rollout_app_end_to_end(generator_path, tmp_path):
     rows = list(csv.DictReader((tmp_path / "measures.csv").open()))
     assert [r["status"] for r in rows] == ["fell", "fell"]  # untrained: both fall, both reported
     assert float(rows[0]["commanded_speed"]) == pytest.approx(0.67 * 2 / 1.1)
-    assert {r["cot_per_kg_unit"] for r in rows} == {"alpha_beta units/kg/m"}  # the generator's mee
+    assert {(r["cot_unit"], r["cot_per_kg_unit"]) for r in rows} == {
+        ("alpha_beta units/m", "alpha_beta units/kg/m")  # the generator's mee
+    }
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["n_samples"] == 2 and summary["n_fell"] == 2 and summary["n_valid"] == 0
     printed = run.stdout + run.stderr

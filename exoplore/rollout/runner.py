@@ -378,10 +378,12 @@ def _muscle_names(env) -> list[str]:
     return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, int(i)) for i in env.sim.muscles]
 
 
-def measures_rows(result: RolloutResult, cot_unit: str) -> list[dict]:
-    """One CSV row per sample: its parameters, commanded L/f/speed, its gait measures and
-    ``cot_per_kg_unit``, the unit of its ``cot_per_kg`` (``cot_unit``: the metabolic model's, J/kg/m
-    for a physical one, "<model> units/kg/m" otherwise; docs/method.md sec. 11)."""
+def measures_rows(result: RolloutResult, cot_per_kg_unit: str) -> list[dict]:
+    """One CSV row per sample: its parameters, commanded L/f/speed, its gait measures and the units
+    of its two CoT columns: ``cot_per_kg_unit`` (the metabolic model's, J/kg/m for a physical one,
+    "<model> units/kg/m" otherwise; docs/method.md sec. 11) and ``cot_unit`` of ``cot``, the energy
+    per metre (the same without "/kg")."""
+    cot_unit = cot_per_kg_unit.replace("/kg/m", "/m")
     L, f = commanded_gait(result.samples)
     rows = []
     for i, m in enumerate(result.measures):
@@ -391,7 +393,7 @@ def measures_rows(result: RolloutResult, cot_unit: str) -> list[dict]:
             commanded_step_frequency=float(f[i]),
             commanded_speed=float(L[i] * f[i]),
         )
-        row.update(m.as_row(), cot_per_kg_unit=cot_unit)
+        row.update(m.as_row(), cot_unit=cot_unit, cot_per_kg_unit=cot_per_kg_unit)
         rows.append(
             {k: (float("nan") if v is None else v) if not isinstance(v, str) else v for k, v in row.items()}
         )
