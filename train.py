@@ -13,8 +13,8 @@ from exoplore.apps.train import run, validate_train  # exoplore.config stores tr
 
 
 @hydra.main(config_path="conf", config_name="train", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
+def main(cfg: DictConfig) -> dict:
+    return run(cfg)  # the last iteration's metrics and the generator's path, for sweepers
 
 
 if __name__ == "__main__":

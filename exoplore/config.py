@@ -21,12 +21,8 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-# Hard limits of the gait and exo inputs: what the model and actuator can do. Apps refuse values
-# beyond them even with allow_extrapolation (exoplore/rollout/ranges.py); training ranges lie inside.
-STRIDE_LIMIT = (0.05, 2.0)  # stride ratio (x 1.34 m)
-CADENCE_LIMIT = (0.3, 2.0)  # cadence ratio (x 1/1.1 s)
-KAPPA_LIMIT = (0.0, 100.0)  # exo gain kappa, N m
-DELAY_LIMIT = (0.0, 0.5)  # exo delay, s
+from exoplore.constants import CADENCE_LIMIT, DELAY_LIMIT, KAPPA_LIMIT, STRIDE_LIMIT
+
 PD_DAMPINGS = ("absolute", "tracking")  # env.pd_damping
 SEED_MAX = 2**32 - 1  # numpy's legacy seeding takes [0, 2**32 - 1]
 
@@ -482,45 +478,13 @@ def check_known_keys(node: DictConfig, schema: type, prefix: str = "") -> None:
             check_known_keys(node[key], child_type, f"{full}.")
 
 
-# Keys renamed since older generators and checkpoints stored their config (one name per quantity:
-# stride_ratio, cadence_ratio, kappa, delay). Applied when a stored config is read.
-RENAMED_KEYS = {"exo.gain_nm": "exo.kappa", "exo.delay_s": "exo.delay"}
-# hei/assist stored the unit-gain scale (K = 30 N m * k); it is the exo controller's constant now.
-DROPPED_REWARD_KEY = ("gain_scale_nm", 30.0)
-
-
-def upgrade_stored_config(stored: str | Mapping[str, Any]) -> str:
-    """A stored training config (YAML text or a mapping) with today's key names, as YAML text.
-
-    Generators and checkpoints keep the config they were trained with; this renames the keys of
-    :data:`RENAMED_KEYS` and drops the old fixed reward key, so old exports load and resume."""
-    node = OmegaConf.create(stored if isinstance(stored, str) else dict(stored))
-    if not isinstance(node, DictConfig):
-        raise ConfigError(f"a stored config must be a mapping, got {type(node).__name__}")
-    for old, new in RENAMED_KEYS.items():
-        group, key = old.split(".")
-        section = node.get(group)
-        if isinstance(section, DictConfig) and key in section:
-            section[new.split(".")[1]] = section.pop(key)
-    terms = OmegaConf.select(node, "reward.terms", default=None)
-    key, value = DROPPED_REWARD_KEY
-    for name, term in terms.items() if isinstance(terms, DictConfig) else ():
-        if isinstance(term, DictConfig) and key in term:
-            if float(term[key]) != value:
-                raise ConfigError(
-                    f"stored reward.terms.{name}.{key}={term[key]!r} is not supported; allowed: {value}"
-                )
-            term.pop(key)
-    return OmegaConf.to_yaml(node)
-
-
 def train_config(cfg: Any) -> TrainConfig:
     """The typed root config of a composed DictConfig, a mapping or YAML text (schema defaults
     for what it lacks; a generator's stored config is YAML text); a TrainConfig passes through.
     The one conversion from Hydra's config to what the layers below the apps take."""
     if isinstance(cfg, TrainConfig):
         return cfg
-    node = OmegaConf.create(upgrade_stored_config(cfg)) if isinstance(cfg, (str, dict)) else cfg
+    node = OmegaConf.create(cfg) if isinstance(cfg, (str, dict)) else cfg
     if not isinstance(node, DictConfig):
         raise ConfigError(f"expected a TrainConfig, a DictConfig or a mapping, got {type(cfg).__name__}")
     check_known_keys(node, TrainConfig)

@@ -23,7 +23,7 @@ from typing import Any, Generic, TypeVar
 
 import hydra.utils
 
-from exoplore.config import ConfigError, upgrade_stored_config
+from exoplore.config import ConfigError
 
 T = TypeVar("T")
 
@@ -193,7 +193,7 @@ def _refuse(source: str, what: str) -> None:
 
 def read_stored_config(stored: Any, source: str, code_keys: bool = False) -> str:
     """A config stored in a file (YAML text or a mapping), checked to be data, its key references
-    resolved, under today's key names (:func:`~exoplore.config.upgrade_stored_config`): YAML text.
+    resolved: YAML text.
 
     Raises :class:`ConfigError` naming ``source`` (the file) and the key. ``code_keys``: see
     :func:`check_plain`."""
@@ -206,7 +206,7 @@ def read_stored_config(stored: Any, source: str, code_keys: bool = False) -> str
     except Exception as err:  # noqa: BLE001 - a reference to a missing key, a cycle, ...
         raise ConfigError(f"{source} stores a config whose references do not resolve: {_line(err)}") from None
     check_plain(tree, source, code_keys, references=False)  # an escaped reference is a bare one now
-    return upgrade_stored_config(tree)
+    return OmegaConf.to_yaml(OmegaConf.create(tree))
 
 
 def _parse(stored: Any, source: str) -> dict[str, Any]:

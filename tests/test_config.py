@@ -10,7 +10,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from exoplore.apps.common import load_components
-from exoplore.config import ConfigError, train_config, upgrade_stored_config, validate
+from exoplore.config import ConfigError, train_config, validate
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
@@ -123,27 +123,10 @@ def test_thread_counts_default_to_the_cores_of_this_machine(compose, monkeypatch
     assert validate(compose(["env.physics_threads=4", "update_threads=1"])).env.physics_threads == 4
 
 
-OLD_STORED = """
-exo: {enabled: true, gain_nm: [0.0, 15.0], delay_s: [0.1, 0.4], signal: sin_r_minus_sin_l}
-reward: {terms: {hei: {name: hei, weight: 0.1, z_scale: 5.0, gain_scale_nm: 30.0}}}
-"""
+def test_a_stored_config_under_an_old_key_name_is_refused_naming_it():
+    # exo.gain_nm was renamed exo.kappa; the shipped files store today's names (test_shipped_model)
+    from omegaconf.errors import ConfigKeyError
 
-
-def test_stored_configs_of_older_exports_load_under_todays_names():
-    # generators and checkpoints written before the rename store exo.gain_nm / exo.delay_s and
-    # the hei term's fixed 30 N m scale; they load as exo.kappa / exo.delay with the same values
-    new = OmegaConf.create(upgrade_stored_config(OLD_STORED))
-    assert dict(new.exo) == {
-        "enabled": True,
-        "signal": "sin_r_minus_sin_l",
-        "kappa": [0.0, 15.0],
-        "delay": [0.1, 0.4],
-    }
-    assert dict(new.reward.terms.hei) == {"name": "hei", "weight": 0.1, "z_scale": 5.0}
-    typed = train_config(OLD_STORED)
-    assert typed.exo.kappa == [0.0, 15.0] and typed.exo.delay == [0.1, 0.4]
-    assert upgrade_stored_config(upgrade_stored_config(OLD_STORED)) == upgrade_stored_config(OLD_STORED)
-    with pytest.raises(
-        ConfigError, match=r"reward.terms.hei.gain_scale_nm=15.0 is not supported; allowed: 30.0"
-    ):
-        upgrade_stored_config(OLD_STORED.replace("gain_scale_nm: 30.0", "gain_scale_nm: 15.0"))
+    with pytest.raises(ConfigKeyError, match=r"Key 'gain_nm' not in 'ExoConfig'"):
+        train_config("exo: {enabled: true, gain_nm: [0.0, 15.0]}")
+    assert train_config("exo: {enabled: true, kappa: [0.0, 15.0]}").exo.kappa == [0.0, 15.0]

@@ -128,18 +128,15 @@ def test_config_differences_and_the_safe_list():
     assert not any(k in RESUME_SAFE_KEYS for k in ("seed", "ppo.hidden", "mcn.hidden", "exo", "env.sim_hz"))
 
 
-def test_a_checkpoint_stored_under_the_old_exo_key_names_resumes(compose):
-    # checkpoints written before the rename store exo.gain_nm / exo.delay_s (and hei's fixed
-    # 30 N m scale): the same config under today's names is not a difference
+def test_a_checkpoint_stored_under_an_old_exo_key_name_is_refused(compose):
+    # a config under another key name is another config: refused, naming both keys
     cfg = compose(["exo=gems", "reward=hei"])
-    old = OmegaConf.to_yaml(cfg).replace("  kappa:", "  gain_nm:").replace("  delay:", "  delay_s:")
-    old = old.replace("      z_scale: 5.0\n", "      z_scale: 5.0\n      gain_scale_nm: 30.0\n")
-    assert "gain_nm:" in old and "delay_s:" in old and "gain_scale_nm" in old
+    old = OmegaConf.to_yaml(cfg).replace("  kappa:", "  gain_nm:")
     point = ResumePoint({"config": old}, 3, Path("old.pt"))
-    assert config_differences(stored_config(point.state), as_dict(cfg)) == []
-    check_compatible(point, cfg)
-    with pytest.raises(ConfigError, match=r"differing keys: exo.kappa"):
-        check_compatible(point, compose(["exo=gems", "reward=hei", "exo.kappa=[0,10]"]))
+    assert config_differences(stored_config(point.state), as_dict(cfg)) == ["exo.gain_nm", "exo.kappa"]
+    both = r"differing keys: exo.gain_nm \(.* -> <absent>\), exo.kappa \(<absent> -> "
+    with pytest.raises(ConfigError, match=both):
+        check_compatible(point, cfg)
 
 
 # ------------------------------------------------------------------------------ invalid / fresh

@@ -194,9 +194,10 @@ def test_checkpoint_round_trips_the_sampler_state(compose, tmp_path):
     assert torch.equal(resumed.severity_sampler.sample(16), first.severity_sampler.sample(16))
     resumed.close()
 
-    # An older checkpoint without the key still loads; the sampler keeps its own state.
+    # A checkpoint of a run without the sampler (switched on at this resume) loads; the sampler
+    # keeps its own state.
     old = read_checkpoint(path)[0]
-    del old["severity_sampler"]
+    old["severity_sampler"] = None
     fresh = make_trainer(compose(SMALL + ["iterations=3"]), tmp_path / "other", seed=5)
     before = fresh.severity_sampler.state_dict()
     fresh.load_state_dict(old)

@@ -63,3 +63,20 @@ def test_resume_checkpoint_continues_the_export(model):
     gen = load_generator(model / "generator.pt")
     assert step == gen.meta["iteration"] == state["iteration"]
     assert state["frames"] == gen.meta["frames"]
+
+
+SHIPPED = sorted((ROOT / "models").rglob("*.pt"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT / "models")))
+def test_every_shipped_file_stores_its_config_under_todays_keys(path):
+    """A stored config with a key the schema lacks would be refused at load or resume: every
+    file in models/ composes under today's schema as stored, and says how its MCN ran."""
+    from exoplore.config import train_config
+
+    if path.name == "generator.pt":
+        stored = torch.load(path, map_location="cpu", weights_only=True)["meta"]["config"]
+    else:
+        stored = read_checkpoint(path)[0]["config"]
+    assert "mirror_mcn" in OmegaConf.create(stored).env  # trained before it was the default: false
+    train_config(stored)

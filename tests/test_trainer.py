@@ -258,18 +258,6 @@ def test_init_from_continues_the_sources_schedule_clock(compose, tmp_path):
     chain.close()
 
 
-def test_a_fine_tune_stored_before_the_schedule_clock_resumes_at_its_own_iteration(compose, tmp_path):
-    """Fine-tunes trained before the clock was carried over restarted their schedules; their
-    stored ``init_source`` has no ``schedule_offset``, so their resume keeps offset 0."""
-    tune = make_trainer(compose(TINY + ["iterations=1"]), tmp_path / "a")
-    tune.init_source = {"path": "old", "iteration": 2157, "frames": 8835072}
-    tune.train()
-    tune.close()
-    again = make_trainer(compose(TINY + ["iterations=2"]), tmp_path / "a")
-    assert (again.iteration, again.schedule_iteration) == (1, 1)
-    again.close()
-
-
 def test_init_from_bad_sources_fail_with_the_key(compose, tmp_path):
     src = make_trainer(compose(TINY + ["iterations=1"]), tmp_path / "src")
     src.train()
@@ -315,11 +303,14 @@ def test_export_then_load_gives_the_actor_mean_and_the_mcn(compose, tmp_path):
 
 def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
     cfg = compose([o for o in TINY if o != "logger=none"] + ["iterations=2", "logger=csv"])
-    path = run(cfg, tmp_path, make_stub_env, progress=False)
-    assert path == tmp_path / "generator.pt" and path.is_file()
+    result = run(cfg, tmp_path, make_stub_env, progress=False)
+    assert result.generator == tmp_path / "generator.pt" and result.generator.is_file()
     scalars = tmp_path / "logs" / "scalars"
     rows = (scalars / "train" / "reward.csv").read_text().split()
     assert [r.split(",")[0] for r in rows] == ["1", "2"]  # one row per iteration, step = iteration
+    # the returned metrics are the last iteration's, as logged
+    assert result.metrics["iteration"] == 2.0
+    assert result.metrics["train/reward"] == pytest.approx(float(rows[-1].split(",")[1]), rel=1e-6)
     for name in (
         "ppo/kl",
         "ppo/clip_fraction",
@@ -331,8 +322,8 @@ def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
         assert (scalars / f"{name}.csv").is_file(), name
     assert [s for s, _ in list_checkpoints(tmp_path / "checkpoints")] == [1, 2]
     # a second run in the same dir continues from its checkpoints (here: already done, nothing logged)
-    run(cfg.copy(), tmp_path, make_stub_env, progress=False)
-    assert load_generator(path).meta["iteration"] == 2
+    again = run(cfg.copy(), tmp_path, make_stub_env, progress=False)
+    assert load_generator(again.generator).meta["iteration"] == 2 and again.metrics == {}
     assert len((scalars / "train" / "reward.csv").read_text().split()) == 2
 
 

@@ -47,7 +47,8 @@ SIM_GROUPS = ("env", "model", "exo", "reward", "mee", "pathology", "mcn")  # des
 # Groups that may be taken from the app instead of the generator: they change what is measured
 # (the metabolic model of the CoT, the logged reward), never what the policy sees.
 APP_GROUPS = ("mee", "reward")
-MACHINE_ENV_KEYS = ("num_envs", "physics_threads")
+# where and how wide the simulation runs, not what it simulates: the app's values, not the generator's
+MACHINE_ENV_KEYS = ("num_envs", "physics_threads", "physics_backend", "physics_device")
 
 
 @dataclass

@@ -71,16 +71,18 @@ def validate_train(cfg: DictConfig) -> None:
     check_init_from(cfg)
 
 
-def run(cfg: DictConfig) -> Path:
-    """The ``train.py`` app: checks, then training; returns the exported generator."""
+def run(cfg: DictConfig) -> dict[str, float | str]:
+    """The ``train.py`` app: checks, then training; returns the last iteration's metrics and the
+    exported generator's path (``generator``), what a sweeper reads of a job."""
     return run_checked(lambda: validate_train(cfg), lambda _: _train(cfg))
 
 
-def _train(cfg: DictConfig) -> Path:
+def _train(cfg: DictConfig) -> dict[str, float | str]:
     from exoplore.learn.resume import find_resume
     from exoplore.learn.run import run as train
 
     with run_dir_lock(run_dir()):  # one writer: before resume=fresh deletes or a resume reads
         resume = find_resume(cfg, run_dir())  # a refused resume is one line, before the config dump
         log.info("composed config:\n%s", OmegaConf.to_yaml(cfg, resolve=True))
-        return train(cfg, run_dir(), resume=resume)
+        result = train(cfg, run_dir(), resume=resume)
+        return {**result.metrics, "generator": str(result.generator)}

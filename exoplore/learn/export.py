@@ -201,7 +201,7 @@ def _read_payload(path: Path, map_location: Any) -> dict[str, Any]:
 
 
 def _checked_meta(payload: dict[str, Any], path: Path) -> dict[str, Any]:
-    """The export's meta, its training config checked to name no code, under today's key names."""
+    """The export's meta, its training config checked to name no code."""
     meta = payload.get("meta")
     if not isinstance(meta, Mapping):
         raise ValueError(f"{path} is a damaged generator export (meta is {type(meta).__name__})")

@@ -202,7 +202,7 @@ def stored_config(state: dict[str, Any], source: str = "the checkpoint") -> dict
     text = state.get("config")
     if not isinstance(text, str) or not text.strip():
         return None
-    node = OmegaConf.create(read_stored_config(text, source, code_keys=True))  # today's key names
+    node = OmegaConf.create(read_stored_config(text, source, code_keys=True))
     try:  # a key added since it was stored reads as its schema default (the old behaviour)
         node = OmegaConf.merge(OmegaConf.structured(TrainConfig), node)
     except Exception:  # noqa: BLE001 - a config the schema cannot take is compared as stored

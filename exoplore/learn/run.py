@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -19,14 +20,24 @@ from exoplore.tracking import Tracker, sweep_group
 log = logging.getLogger("exoplore.learn.trainer")  # its lines read as the trainer's, as before
 
 
+@dataclass(frozen=True)
+class TrainResult:
+    """What a training job leaves: the exported generator and its last iteration's metrics
+    (empty when it had no iteration left to run)."""
+
+    generator: Path
+    metrics: dict[str, float]
+
+
 def run(
     cfg: DictConfig,
     run_dir: str | Path,
     env_factory: Callable[[DictConfig], EnvBase] | None = None,
     progress: bool = True,
     resume: ResumePoint | None | object = FIND,
-) -> Path:
-    """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path.
+) -> TrainResult:
+    """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path and
+    the last iteration's metrics.
 
     ``env_factory(cfg) -> env`` builds the batched env (default:
     :func:`exoplore.learn.training_env.make_training_env`, a fresh MCN).
@@ -54,11 +65,11 @@ def run(
                 cfg, env, run_dir, tracker, progress=progress, resume=resume, env_factory=env_factory
             )
             try:
-                trainer.train()
+                metrics = trainer.train()
                 path = trainer.export()
             finally:
                 trainer.close(close_env=False)
     finally:
         env.close()
     log.info("exported the generator to %s", path)
-    return path
+    return TrainResult(path, metrics)

@@ -141,7 +141,7 @@ class Trainer:
         if resume is not None:
             # Fresh episodes for the resumed run: reseed the env so they are not a replay of the first ones.
             env.set_seed(int(cfg.seed) + resume.iteration)
-            self.init_source = resume.state.get("init_source")
+            self.init_source = resume.state["init_source"]
             self.iteration = resume.iteration
         elif init is not None:
             self.init_source = init_source(init)
@@ -172,7 +172,7 @@ class Trainer:
         """The iteration the schedules (reward curriculum, gait spread, PPO learning rate) read:
         a fine-tune (``init_from``) continues its source's clock, so a walker fine-tuned from
         iteration 2157 trains under the weights of iteration 2157 on, not under the ramp's start."""
-        offset = 0 if self.init_source is None else int(self.init_source.get("schedule_offset", 0))
+        offset = 0 if self.init_source is None else int(self.init_source["schedule_offset"])
         return self.iteration + offset
 
     def load_networks(self, point: ResumePoint) -> None:
@@ -342,19 +342,19 @@ class Trainer:
                 group["lr"] = float(self.cfg.mcn.lr)
         self.iteration = int(state["iteration"])
         self.frames = int(state["frames"])
-        self.init_source = state.get("init_source")
+        self.init_source = state["init_source"]
         self.curriculum.apply(self.schedule_iteration)
         self.episodes.reset()
         # After the collector's start-up reset (its first draws come from the reseeded env), the
-        # samplers continue the checkpointed statistics and draws; older checkpoints have none
-        # (a phase0 sampler switched on at a resume starts from uniform).
+        # samplers continue the checkpointed statistics and draws; a sampler switched on at a
+        # resume has none (None) and starts from uniform.
         for name in EPISODE_SAMPLERS:
-            if getattr(self, name) is not None and state.get(name) is not None:
+            if getattr(self, name) is not None and state[name] is not None:
                 try:
                     getattr(self, name).load_state_dict(state[name])
                 except ValueError as err:  # env.phase0_sampler.bins changed at a resume
                     log.warning("%s starts afresh: %s", name, err)
-        if self.root_assist is not None and state.get("root_assist"):
+        if self.root_assist is not None and state["root_assist"] is not None:
             self.root_assist.load_state_dict(state["root_assist"])
         restore_rng_state(state["rng"])
 
@@ -382,11 +382,11 @@ class Trainer:
 def init_source(point: ResumePoint) -> dict[str, Any]:
     """Where ``init_from`` took the networks from, stored with the run. ``schedule_offset`` is the
     source's own schedule clock (its iteration plus its offset, so a fine-tune of a fine-tune
-    keeps counting); checkpoints written before it existed restarted the schedules (offset 0)."""
-    source = point.state.get("init_source") or {}
+    keeps counting)."""
+    source = point.state["init_source"] or {"schedule_offset": 0}
     return {
         "path": str(point.source),
         "iteration": int(point.iteration),
         "frames": int(point.state["frames"]),
-        "schedule_offset": int(point.iteration) + int(source.get("schedule_offset", 0)),
+        "schedule_offset": int(point.iteration) + int(source["schedule_offset"]),
     }

@@ -12,9 +12,9 @@ import torch
 from tensordict import TensorDictBase
 
 from exoplore.config import ConfigError
+from exoplore.constants import KAPPA_PER_UNIT_GAIN  # the one 30 N m: K = 30 Nm * k
 from exoplore.rewards import keys
 from exoplore.rewards.base import REWARD_TERMS, RewardTerm, check_positive, read
-from exoplore.sim.exo_controller import KAPPA_PER_UNIT_GAIN  # the one 30 N m: K = 30 Nm * k
 
 EXP_CAP = 20.0  # largest exponent of the exponential assist form (e^20 ~ 5e8)
 

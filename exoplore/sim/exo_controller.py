@@ -28,9 +28,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from exoplore.constants import KAPPA_PER_UNIT_GAIN
+
 # impl: the authors sample a unit gain k in [0, 0.7] and apply K = 30 Nm * k; configs here
 # carry kappa in Nm (paper range [0, 21] Nm). Convert with these two helpers only.
-KAPPA_PER_UNIT_GAIN = 30.0
 
 
 def kappa_from_unit_gain(k: np.ndarray | float) -> np.ndarray:
