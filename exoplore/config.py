@@ -24,6 +24,8 @@ from omegaconf import DictConfig, OmegaConf
 from exoplore.constants import CADENCE_LIMIT, DELAY_LIMIT, KAPPA_LIMIT, STRIDE_LIMIT
 
 PD_DAMPINGS = ("absolute", "tracking")  # env.pd_damping
+ACTUATIONS = ("muscles", "torque")  # env.actuation; torque: ideal joint torques on the legs (diagnosis)
+TASKS = ("walk", "stand")  # env.task; stand: hold the standing pose at speed 0 (a learning check)
 SEED_MAX = 2**32 - 1  # numpy's legacy seeding takes [0, 2**32 - 1]
 
 
@@ -229,12 +231,12 @@ class EnvConfig:
             "[start, end] iterations, 0 <= start <= end",
         )
         check(
-            self.actuation in ("muscles", "torque"),
+            self.actuation in ACTUATIONS,
             "env.actuation",
             self.actuation,
             "'muscles' (MCN, the paper) or 'torque' (ideal joint torques)",
         )
-        check(self.task in ("walk", "stand"), "env.task", self.task, "'walk' or 'stand'")
+        check(self.task in TASKS, "env.task", self.task, "'walk' or 'stand'")
         check(
             self.pd_damping in PD_DAMPINGS,
             "env.pd_damping",

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import torch
 
-torch.set_num_threads(1)
+from tests.helpers import CONF_DIR
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+torch.set_num_threads(1)
 
 
 @pytest.fixture
@@ -33,7 +31,7 @@ def generator_path(tmp_path_factory):
     from hydra import compose, initialize_config_dir
 
     import exoplore.config  # noqa: F401
-    from tests.test_runner import make_generator
+    from tests.helpers import make_generator
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("train", ["experiment=smoke", "env.physics_threads=1"])

@@ -27,8 +27,6 @@ from exoplore.sim.stable_pd import StablePD
 from exoplore.sim.standing import StandingReference, quiet_standing_qpos
 
 CONTACT_FORCE = 20.0  # N: vertical foot force above which a foot is in contact
-ACTUATIONS = ("muscles", "torque")  # torque: ideal joint torques on the legs (diagnosis)
-TASKS = ("walk", "stand")  # stand: hold the standing pose at speed 0 (a check of the learning machinery)
 # Fraction of the gait cycle a foot is in stance, from its own heel strike (phase-based
 # contact expectation for the step reward's mismatch factor; normative walking ~0.6).
 STANCE_FRACTION = 0.6
@@ -64,7 +62,9 @@ class GaitSimulation(ControlLoop):
     :mod:`exoplore.mee.base` (numpy arrays; only ``mee_keys`` are filled). Both are given at
     construction (:mod:`exoplore.envs.torch_models` wraps the env's torch models), as is the
     ``muscle_map`` (built from ``human`` if not given; the factory sizes the MCN from it).
-    The index tables are in ``idx`` (:class:`~exoplore.envs.indices.SimIndices`).
+    The index tables are in ``idx`` (:class:`~exoplore.envs.indices.SimIndices`). The settings
+    (``actuation``, ``task``, ``pd_damping``, ...) arrive checked: :class:`exoplore.config.EnvConfig`
+    is where they are checked, once.
     """
 
     # index tables read as sim attributes (the env, the rollout runner and tests use these)
@@ -109,10 +109,6 @@ class GaitSimulation(ControlLoop):
         timestep = human.model.opt.timestep
         if abs(timestep * sim_hz - 1.0) > 1e-9:
             raise ValueError(f"env.sim_hz={sim_hz} does not match the model timestep {timestep} s")
-        if actuation not in ACTUATIONS:
-            raise ValueError(f"env.actuation={actuation!r} is not allowed; allowed: {', '.join(ACTUATIONS)}")
-        if task not in TASKS:
-            raise ValueError(f"env.task={task!r} is not allowed; allowed: {', '.join(TASKS)}")
         self.human, self.backend, self.model = human, backend, human.model
         self.n = backend.nsim
         self.dt = 1.0 / sim_hz

@@ -38,6 +38,7 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from exoplore.config import ConfigError, resolve_threads
 from exoplore.learn.curriculum import Curriculum
+from exoplore.learn.env_parts import EnvParts
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +46,6 @@ __all__ = ["CollectorError", "RemoteCollector", "WorkerEnv", "WorkerEnvFactory",
 
 BACKENDS = ("local", "processes", "ray")
 WORKER_SEED_STRIDE = 1_000_003  # above any iteration count, so resumed seeds (seed + it) stay apart
-SAMPLERS = ("severity_sampler", "phase0_sampler")  # env.sim.params.<name>, fed by the trainer
 RAY_FOREVER = 2**62  # RayCollector has no "endless" total_frames (-1 would collect nothing)
 
 
@@ -55,36 +55,30 @@ class CollectorError(ConfigError):
 
 
 # ---------------------------------------------------------------------------- central state
-def _sim_attr(env: Any, *path: str) -> Any:
-    for name in ("sim", *path):
-        env = getattr(env, name, None)
-    return env
-
-
 def central_state(base_env: Any, curriculum: Curriculum | None) -> dict[str, Any]:
     """What a worker's env must share with the trainer's before a collection."""
-    mcn = getattr(base_env, "mcn", None)
-    assist = _sim_attr(base_env, "assist")
-    samplers = {name: _sim_attr(base_env, "params", name) for name in SAMPLERS}
+    parts = EnvParts.of(base_env)
+    mcn, assist = parts.mcn, parts.root_assist
     return {
         "mcn": None if mcn is None else {k: v.detach().clone() for k, v in mcn.state_dict().items()},
         "iteration": None if curriculum is None else curriculum.iteration,
         "spread": None if curriculum is None else curriculum.spread,
         "root_assist": None if assist is None else assist.state_dict(),
-        "samplers": {name: s.state_dict() for name, s in samplers.items() if s is not None},
+        "samplers": {name: s.state_dict() for name, s in parts.samplers.items() if s is not None},
     }
 
 
 def load_central_state(base_env: Any, state: dict[str, Any]) -> None:
     """Apply :func:`central_state` to a worker's env; its samplers keep their own generators."""
+    parts = EnvParts.of(base_env)
     if state["mcn"] is not None:
-        base_env.mcn.load_state_dict(state["mcn"])
+        parts.mcn.load_state_dict(state["mcn"])
     if state["iteration"] is not None:
         Curriculum(base_env, state["spread"]).apply(state["iteration"])
     if state["root_assist"] is not None:
-        _sim_attr(base_env, "assist").load_state_dict(state["root_assist"])
+        parts.root_assist.load_state_dict(state["root_assist"])
     for name, sampler_state in state["samplers"].items():
-        sampler = _sim_attr(base_env, "params", name)
+        sampler = parts.samplers[name]
         sampler.load_state_dict({**sampler_state, "generator": sampler.generator.get_state()})
 
 
@@ -312,7 +306,7 @@ def make_collector(
         )
     if env_factory is None:
         from exoplore.learn.training_env import make_training_env as env_factory
-    base_env = getattr(env, "base_env", env)
+    base_env = env.base_env if isinstance(env, TransformedEnv) else env
     state = lambda: central_state(base_env, curriculum)  # noqa: E731
     threads = resolve_threads(cfg.collector.cpus_per_worker)
     n = num_envs // workers

@@ -82,11 +82,6 @@ def unstable_resets(batch: TensorDictBase, done: torch.Tensor) -> dict[str, floa
     return {"train/unstable_resets": float((unstable.reshape(done.shape).bool() & done).sum())}
 
 
-def episode_sampler(env: EnvBase, name: str) -> Any:
-    """The env's ``sim.params.<name>`` (``severity_sampler``, ``phase0_sampler``), else None."""
-    return getattr(getattr(getattr(env, "sim", None), "params", None), name, None)
-
-
 # adaptive per-episode samplers the trainer feeds: attribute -> (info key, log prefix)
 EPISODE_SAMPLERS = {"severity_sampler": ("severity", "pathology"), "phase0_sampler": ("phase0", "phase0")}
 

@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, TransformedEnv
 from tqdm.auto import tqdm
 
 from exoplore.config import ConfigError, resolve_threads
@@ -40,11 +40,11 @@ from exoplore.learn.checkpoint import capture_rng_state, restore_rng_state, save
 from exoplore.learn.collectors import make_collector
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
 from exoplore.learn.divergence import check_update
+from exoplore.learn.env_parts import EnvParts
 from exoplore.learn.episodes import (
     EPISODE_SAMPLERS,
     EpisodeTracker,
     batch_metrics,
-    episode_sampler,
     step_key,
     with_episode_stats,
 )
@@ -68,10 +68,10 @@ class Trainer:
     """PoseNet PPO + MCN training on a batched env; ``train()`` runs to ``cfg.iterations``.
 
     ``cfg`` is the composed ``train`` config (DictConfig). ``env`` is the batched TorchRL env
-    (batch ``[N]``, key contract in ``exoplore.envs``); optional attributes it may have:
-    ``upper_body_action_mask``, ``mcn`` and ``muscle_groups``, ``reward_composer``,
-    ``set_gait_param_spread``, ``sim.params.severity_sampler`` (fed the finished episodes'
-    ``("info", "severity")`` and lengths). ``tracker`` is an :class:`exoplore.tracking.Tracker` or None.
+    (batch ``[N]``, key contract in ``exoplore.envs``); the optional parts it may have are the
+    Protocols of :mod:`exoplore.learn.env_parts` (the samplers are fed the finished episodes'
+    ``("info", "severity" | "phase0")`` and lengths). ``tracker`` is an
+    :class:`exoplore.tracking.Tracker` or None.
     ``resume``: the :class:`ResumePoint` to continue from (None: iteration 0); by default the
     trainer finds it (:func:`exoplore.learn.resume.find_resume`). ``env_factory(cfg) -> env``
     builds the workers' envs of a remote ``collector`` (:mod:`exoplore.learn.collectors`;
@@ -89,7 +89,7 @@ class Trainer:
         env_factory: Callable[[DictConfig], EnvBase] | None = None,
     ) -> None:
         self.cfg = cfg
-        self.base_env = getattr(env, "base_env", env)
+        self.base_env = env.base_env if isinstance(env, TransformedEnv) else env
         self.env = env = with_episode_stats(env)
         self.run_dir = Path(run_dir)
         self.ckpt_dir = self.run_dir / CHECKPOINT_DIR
@@ -112,20 +112,19 @@ class Trainer:
 
     def _build_learners(self, cfg: DictConfig, env: EnvBase) -> None:
         """PoseNet and its PPO, the MCN's trainer, the curriculum and the episode bookkeeping."""
+        parts = EnvParts.of(env)
         obs_dim = int(env.observation_spec["observation"].shape[-1])
-        self.posenet = make_posenet(
-            obs_dim, env.action_spec, cfg.ppo, getattr(self.base_env, "upper_body_action_mask", None)
-        )
+        self.posenet = make_posenet(obs_dim, env.action_spec, cfg.ppo, parts.upper_body_mask)
         self.ppo = make_ppo(self.posenet.actor, self.posenet.critic, cfg.ppo)
-        self.mcn = getattr(self.base_env, "mcn", None)
+        self.mcn = parts.mcn
         self.mcn_trainer = None
         if self.mcn is not None:
-            self.mcn_trainer = MCNTrainer(self.mcn, cfg.mcn, getattr(self.base_env, "muscle_groups", []))
+            self.mcn_trainer = MCNTrainer(self.mcn, cfg.mcn, parts.muscle_groups)
         self.curriculum = Curriculum(self.base_env, GaitSpreadSchedule.from_config(cfg))
         self.episodes = EpisodeTracker(self.num_envs)
-        self.severity_sampler = episode_sampler(self.base_env, "severity_sampler")  # None: healthy
-        self.phase0_sampler = episode_sampler(self.base_env, "phase0_sampler")  # None: uniform
-        self.root_assist = getattr(getattr(self.base_env, "sim", None), "assist", None)
+        self.severity_sampler = parts.samplers["severity_sampler"]  # None: healthy
+        self.phase0_sampler = parts.samplers["phase0_sampler"]  # None: uniform
+        self.root_assist = parts.root_assist
         self.iteration = 0
         self.frames = 0
         self.init_source: dict[str, Any] | None = None  # where init_from took the networks from
@@ -265,7 +264,7 @@ class Trainer:
     def _update_root_assist(self, mean_episode_s: float, term_means: dict[str, float]) -> dict[str, float]:
         """Weaken the virtual root assist once episodes are long (its own rule); log its level."""
         assist = self.root_assist
-        if assist is None or not hasattr(assist, "update"):
+        if assist is None:
             return {}
         horizon = float(self.cfg.env.horizon_s)
         changed = assist.update(self.iteration, mean_episode_s, horizon, term_means)

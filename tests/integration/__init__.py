@@ -1,0 +1,1 @@
+"""Integration tier: the real MuJoCo model and env, the apps as subprocesses, launchers, shipped models."""

@@ -1,0 +1,82 @@
+"""The generators shipped in models/: they load, the healthy one is rollout.py's default, and each
+matches its card."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+
+from exoplore.learn.checkpoint import read_checkpoint
+from exoplore.learn.export import load_generator
+
+ROOT = Path(__file__).resolve().parents[2]
+MODEL = ROOT / "models" / "healthy_noexo"
+GEMS = ROOT / "models" / "healthy_gems"
+
+
+def test_shipped_generator_is_the_rollout_default_and_loads():
+    default = OmegaConf.load(ROOT / "conf" / "rollout.yaml").generator
+    assert (ROOT / default).resolve() == (MODEL / "generator.pt").resolve()
+    gen = load_generator(MODEL / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    assert cfg.experiment_name == "workstation" and not cfg.exo.enabled
+    assert gen.obs_dim == 409 and gen.act_dim == 26
+    action = gen.policy(torch.zeros(3, gen.obs_dim))
+    assert action.shape == (3, 26) and torch.isfinite(action).all()
+
+
+def card_numbers(model: Path) -> set[int]:
+    return {int(x.replace(",", "")) for x in re.findall(r"\d[\d,]*", (model / "MODEL_CARD.md").read_text())}
+
+
+def test_model_card_states_the_export_it_describes():
+    """The card's iteration and control-step count are the export's own (no stale card)."""
+    gen = load_generator(MODEL / "generator.pt")
+    numbers = card_numbers(MODEL)
+    assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
+    metrics = json.loads((MODEL / "acceptance.json").read_text())
+    assert metrics["iteration"] == gen.meta["iteration"]
+
+
+def test_exo_generator_is_the_fine_tuned_walker_and_matches_its_card():
+    gen = load_generator(GEMS / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    assert cfg.exo.enabled and cfg.assist.name == "none" and list(cfg.exo.kappa) == [0.0, 21.0]
+    assert gen.obs_dim == 409 and gen.act_dim == 26
+    source = gen.meta["init_from"]  # the healthy walker's checkpoint it started from
+    numbers = card_numbers(GEMS)
+    for value in (gen.meta["iteration"], gen.meta["frames"], source["iteration"], source["frames"]):
+        assert int(value) in numbers, value
+
+
+@pytest.mark.parametrize("model", [MODEL, GEMS], ids=lambda p: p.name)
+def test_resume_checkpoint_continues_the_export(model):
+    if not any((model / "resume").glob("ckpt_*.pt")):
+        pytest.skip(f"{model.name}: no resume checkpoint shipped")
+    (ckpt,) = sorted((model / "resume").glob("ckpt_*.pt"))  # one, replaced at each export
+    state, step = read_checkpoint(ckpt)
+    gen = load_generator(model / "generator.pt")
+    assert step == gen.meta["iteration"] == state["iteration"]
+    assert state["frames"] == gen.meta["frames"]
+
+
+SHIPPED = sorted((ROOT / "models").rglob("*.pt"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT / "models")))
+def test_every_shipped_file_stores_its_config_under_todays_keys(path):
+    """A stored config with a key the schema lacks would be refused at load or resume: every
+    file in models/ composes under today's schema as stored, and says how its MCN ran."""
+    from exoplore.config import train_config
+
+    if path.name == "generator.pt":
+        stored = torch.load(path, map_location="cpu", weights_only=True)["meta"]["config"]
+    else:
+        stored = read_checkpoint(path)[0]["config"]
+    assert "mirror_mcn" in OmegaConf.create(stored).env  # trained before it was the default: false
+    train_config(stored)

@@ -1,0 +1,1 @@
+"""Unit tier: stub envs and hand-computed values; no MuJoCo model is built, no app is run."""
