@@ -11,7 +11,7 @@ memory access poisons the context it happens in), bounded by what is left of ``-
 2. ``repro_1280``: mujoco_warp issue 1280's case (``put_model`` + ``make_data`` + one ``step``,
    synchronised) on the walker's model, whose kernels the later stages reuse;
 3. ``parity``: 2 worlds on the device against C MuJoCo's ``mj_forward`` at 50 recorded walking
-   states of the shipped walker (the errors ``tests/test_warp_backend.py`` bounds);
+   states of the shipped walker (the errors ``tests/integration/test_warp_backend.py`` bounds);
 4. ``physics``: ``mjw.step`` physics steps/s at each ``--worlds`` from those walking states,
    without and (CUDA) with a CUDA graph, the backend's step with its host copies, and the
    device memory;

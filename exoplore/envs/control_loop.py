@@ -27,7 +27,7 @@ A sim whose state turns non-finite or that MuJoCo flags is fed neutral inputs (i
 matrix, zero errors and controls) for the rest of the step so that it cannot poison the
 batched solve; the env terminates it.
 
-Hot path (issue #4; same results as the reference computations, tested in tests/test_env.py):
+Hot path (issue #4; same results as the reference computations, tested in tests/integration/test_env.py):
 stable PD from MuJoCo's sparse M (:meth:`StablePD.torque_csr`, equal to the dense LU to
 rounding); the muscle map's dense A written into reused buffers (:meth:`dense_terms`,
 bit-identical), float32 for the MCN; muscle parameters compared once per control step (they

@@ -13,7 +13,7 @@ Joint angles: myolegs and the upper body define the left-side axes as the mirror
 the right-side ones (hip adduction +x on the right, -x on the left, ...), so a leg or arm
 angle swaps sides with its sign kept; the two midline DoFs that turn the trunk sideways,
 ``lumbar_bending`` and ``lumbar_rotation``, change sign; ``lumbar_extension`` is unchanged.
-``tests/test_mirror.py`` checks these signs kinematically: the mirrored joint angles put every
+``tests/integration/test_mirror.py`` checks these signs kinematically: the mirrored joint angles put every
 body at the reflection of its unmirrored position.
 
 Every map here is a permutation plus a sign (an involution): ``x' = x[perm] * sign``.

@@ -18,7 +18,7 @@ own lag plus omega * dt) turns it into energy injection: for antiphase hips
 lags 46.5 deg, so delays up to 0.40 s assist and 0.41-0.5 s resist. With the paper's
 (8 Nm, 0.25 s) on the reference gait, tau_R flexes the right hip through swing and extends it
 through stance push-off, i.e. it assists. The sign agrees with the paper's delayed-feedback
-assistance, so the authors' sign is kept (tests/test_exo_controller.py documents both the
+assistance, so the authors' sign is kept (tests/unit/test_exo_controller.py documents both the
 static spring and the delayed assistance).
 """
 

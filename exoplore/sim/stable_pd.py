@@ -19,7 +19,7 @@ Everything is in velocity (DoF) space. The caller passes the position error
 quaternions never enter here. DoFs with kp = kv = 0 (the free root, DoFs slaved by equality
 constraints) get zero torque but still take part in the whole-body ``qdd`` prediction.
 
-Notes (tested in tests/test_stable_pd.py):
+Notes (tested in tests/integration/test_stable_pd.py):
 - Pass every known generalized force as ``tau_ext`` (passive, muscle, exo, last step's
   constraint force). Forces left out are seen by the ``Kv qdd dt`` term as an error in the
   predicted acceleration and shift the resting pose; with them in, the resting error is
