@@ -7,7 +7,9 @@ cadence 1.03) in 4 sims started a quarter cycle apart, and collects the MCN's tr
 ``sqrt(sum (tau_MCN - (A a + b))^2 / sum tau_MCN^2)``, and the same on the mirrored tuples (each
 leg's demand handed to the other leg's muscles). ``equivariance`` is the mean
 ``|a(mirror x) - mirror a(x)|`` over the tuples beside the mean activation: 0 for an MCN that
-treats both legs alike. Ends with one JSON line.
+treats both legs alike. ``plantarflexion`` per ankle: over the tuples asking for more than
+50 N m of plantarflexion (push-off), the mean torque asked and given (N m) and the share of them
+beyond what the muscles can give (all fully active on that side of the joint). Ends with one JSON line.
 
     python benchmarks/mcn_symmetry.py [--generator models/healthy_noexo/generator.pt] [--steps 250]
     python benchmarks/mcn_symmetry.py --generator G --set env.mirror_mcn=true  # G's MCN in the mirrored frame
@@ -31,6 +33,7 @@ from exoplore.rollout.runner import build_eval_env
 
 REPO = Path(__file__).resolve().parents[1]
 WARMUP_STEPS = 50  # control steps left out (1 s at 50 Hz)
+PUSH_OFF_NM = -50.0  # plantarflexion demands beyond this count as push-off
 
 
 def relative_errors(mcn, A: torch.Tensor, b: torch.Tensor, tau: torch.Tensor) -> np.ndarray:
@@ -38,6 +41,23 @@ def relative_errors(mcn, A: torch.Tensor, b: torch.Tensor, tau: torch.Tensor) ->
     a = mcn(A.float(), (tau - b).float()).double()
     given = (A @ a.unsqueeze(-1)).squeeze(-1) + b
     return (((tau - given) ** 2).sum(0).sqrt() / (tau**2).sum(0).sqrt()).numpy()
+
+
+def plantarflexion(mcn, A: torch.Tensor, b: torch.Tensor, tau: torch.Tensor, row: int) -> dict:
+    """Asked against given ankle torque (N m) over the push-off tuples of one ankle row."""
+    a = mcn(A.float(), (tau - b).float()).double()
+    given = ((A @ a.unsqueeze(-1)).squeeze(-1) + b)[:, row]
+    asked = tau[:, row]
+    push = asked < PUSH_OFF_NM
+    strongest = A[:, row].clamp(max=0.0).sum(-1) + b[:, row]  # every plantarflexor fully active
+    return {
+        "tuples": int(push.sum()),
+        "asked_nm": round(float(asked[push].mean()), 1) if push.any() else None,
+        "given_nm": round(float(given[push].mean()), 1) if push.any() else None,
+        "beyond_muscles": round(float((asked[push] < strongest[push]).double().mean()), 3)
+        if push.any()
+        else None,
+    }
 
 
 def per_dof(names: list[str], values: np.ndarray) -> dict[str, float]:
@@ -66,6 +86,9 @@ def measure(generator: Path, steps: int, overrides: list[str]) -> dict:
         err, err_mirrored = relative_errors(gen.mcn, A, b, tau), relative_errors(gen.mcn, A_m, b_m, tau_m)
         a = gen.mcn(A.float(), (tau - b).float())
         a_m = gen.mcn(A_m.float(), (tau_m - b_m).float())
+        ankles = {
+            n: plantarflexion(gen.mcn, A, b, tau, names.index(n)) for n in names if n.startswith("ankle")
+        }
     env.close()
     return {
         "generator": os.path.relpath(generator.resolve(), REPO),
@@ -75,6 +98,7 @@ def measure(generator: Path, steps: int, overrides: list[str]) -> dict:
         "relative_torque_error_mirrored": per_dof(names, err_mirrored),
         "equivariance": round(float((a_m - a[:, muscles]).abs().mean()), 4),
         "mean_activation": round(float(a.mean()), 4),
+        "plantarflexion": ankles,
     }
 
 
@@ -94,6 +118,8 @@ def main() -> dict:
     for name, e in result["relative_torque_error"].items():
         print(f"{name:20s} {e:7.3f} {result['relative_torque_error_mirrored'][name]:9.3f}")
     print(f"equivariance {result['equivariance']:.3f} (mean activation {result['mean_activation']:.3f})")
+    for name, p in result["plantarflexion"].items():
+        print(f"{name} push-off: asked {p['asked_nm']} N m, given {p['given_nm']} N m ({p['tuples']} tuples)")
     print(json.dumps(result))
     return result
 
