@@ -88,32 +88,32 @@ class PhysicsBackend(ABC):
 
     # --- derived fields at the current state ------------------------------------------------------
     @property
-    @abstractmethod
-    def qfrc_bias(self) -> np.ndarray: ...  # (N, nv) Coriolis, centrifugal, gravity
+    def qfrc_bias(self) -> np.ndarray:  # (N, nv) Coriolis, centrifugal, gravity
+        return self.field("qfrc_bias")
 
     @property
-    @abstractmethod
-    def actuator_moment(self) -> np.ndarray: ...  # (N, nJmom) sparse, pattern moment_rowadr/colind
+    def actuator_moment(self) -> np.ndarray:  # (N, nJmom) sparse, pattern moment_rowadr/colind
+        return self.field("actuator_moment")
 
     @property
-    @abstractmethod
-    def actuator_length(self) -> np.ndarray: ...  # (N, nu)
+    def actuator_length(self) -> np.ndarray:  # (N, nu)
+        return self.field("actuator_length")
 
     @property
-    @abstractmethod
-    def actuator_velocity(self) -> np.ndarray: ...  # (N, nu)
+    def actuator_velocity(self) -> np.ndarray:  # (N, nu)
+        return self.field("actuator_velocity")
 
     @property
-    @abstractmethod
-    def cfrc_ext(self) -> np.ndarray: ...  # (N, nbody, 6) contact + external wrench (rot, lin)
+    def cfrc_ext(self) -> np.ndarray:  # (N, nbody, 6) contact + external wrench (rot, lin)
+        return self.field("cfrc_ext")
 
     @property
-    @abstractmethod
-    def xpos(self) -> np.ndarray: ...  # (N, nbody, 3)
+    def xpos(self) -> np.ndarray:  # (N, nbody, 3)
+        return self.field("xpos")
 
     @property
-    @abstractmethod
-    def xquat(self) -> np.ndarray: ...  # (N, nbody, 4)
+    def xquat(self) -> np.ndarray:  # (N, nbody, 4)
+        return self.field("xquat")
 
     @abstractmethod
     def mass_matrix(self, out: np.ndarray | None = None) -> np.ndarray:
@@ -131,9 +131,15 @@ class PhysicsBackend(ABC):
         """(N,) bool: every qpos and qvel entry of the sim is finite."""
         return np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
 
-    @abstractmethod
     def field(self, name: str) -> np.ndarray:
-        """Any other MjData field, (N, ...), e.g. ``sensordata`` or ``qfrc_passive``."""
+        """Any MjData field the backend was built to keep (its ``_fields``: name -> (N, ...)
+        array), e.g. ``sensordata`` or ``qfrc_passive``; the derived properties above read it."""
+        if name not in self._fields:
+            raise KeyError(
+                f"field {name!r} is not bound; pass it in {type(self).__name__}(fields=...); "
+                f"bound: {', '.join(self._fields)}"
+            )
+        return self._fields[name]
 
     # --- per-sim model parameters ---------------------------------------------------------------
     @property
@@ -239,42 +245,6 @@ class BatchBackend(PhysicsBackend):
         if self._posvel is None:
             return super().finite()
         return np.isfinite(self._posvel).all(axis=1)
-
-    def field(self, name: str) -> np.ndarray:
-        if name not in self._fields:
-            raise KeyError(
-                f"field {name!r} is not bound; pass it in BatchBackend(fields=...); "
-                f"bound: {', '.join(self._fields)}"
-            )
-        return self._fields[name]
-
-    @property
-    def qfrc_bias(self) -> np.ndarray:
-        return self.field("qfrc_bias")
-
-    @property
-    def actuator_moment(self) -> np.ndarray:
-        return self.field("actuator_moment")
-
-    @property
-    def actuator_length(self) -> np.ndarray:
-        return self.field("actuator_length")
-
-    @property
-    def actuator_velocity(self) -> np.ndarray:
-        return self.field("actuator_velocity")
-
-    @property
-    def cfrc_ext(self) -> np.ndarray:
-        return self.field("cfrc_ext")
-
-    @property
-    def xpos(self) -> np.ndarray:
-        return self.field("xpos")
-
-    @property
-    def xquat(self) -> np.ndarray:
-        return self.field("xquat")
 
     def mass_matrix(self, out: np.ndarray | None = None) -> np.ndarray:
         nv = self.model.nv

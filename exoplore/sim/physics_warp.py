@@ -231,42 +231,6 @@ class WarpBackend(PhysicsBackend):
         return self._applied
 
     # --- derived --------------------------------------------------------------------------------
-    def field(self, name: str) -> np.ndarray:
-        if name not in self._fields:
-            raise KeyError(
-                f"field {name!r} is not bound; pass it in WarpBackend(fields=...); "
-                f"bound: {', '.join(self._fields)}"
-            )
-        return self._fields[name]
-
-    @property
-    def qfrc_bias(self) -> np.ndarray:
-        return self.field("qfrc_bias")
-
-    @property
-    def actuator_moment(self) -> np.ndarray:
-        return self.field("actuator_moment")
-
-    @property
-    def actuator_length(self) -> np.ndarray:
-        return self.field("actuator_length")
-
-    @property
-    def actuator_velocity(self) -> np.ndarray:
-        return self.field("actuator_velocity")
-
-    @property
-    def cfrc_ext(self) -> np.ndarray:
-        return self.field("cfrc_ext")
-
-    @property
-    def xpos(self) -> np.ndarray:
-        return self.field("xpos")
-
-    @property
-    def xquat(self) -> np.ndarray:
-        return self.field("xquat")
-
     def mass_matrix(self, out: np.ndarray | None = None) -> np.ndarray:
         nv = self.model.nv
         if out is None:
