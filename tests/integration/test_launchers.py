@@ -165,6 +165,39 @@ def test_mee_search_grid_and_selection():
     assert overrides_of(report)["sweeps"] == f"[{ov['hydra.sweep.dir']}]"
 
 
+def test_mee_search_finetune_candidates(tmp_path):
+    """--finetune: every alpha candidate starts from the one checkpoint for the same iterations."""
+    ckpt = tmp_path / "ckpt_7.pt"
+    ckpt.touch()  # the launcher checks it exists; train.py's own checks read it
+    flags = ("--finetune", str(ckpt), "--iterations", "40", "--set", "assist=none env.pd_damping=tracking")
+    train, pws, report = dry_run("mee_search", *flags)
+    ov = overrides_of(train)
+    assert ov["experiment"] == "workstation" and ov["init_from"] == str(ckpt.resolve())
+    assert ov["iterations"] == "40" and ov["assist"] == "none" and ov["env.pd_damping"] == "tracking"
+    assert ov["mee.alpha"] == "1.0,1.5,2.0" and ov["mee.beta"] == "1.0" and ov["seed"] == "0"
+    assert ov["hydra.sweep.dir"] == "outputs/experiments/mee_finetune/train"
+    jobs = expand(train)
+    assert len(jobs) == 3
+    for job in jobs:
+        validate_job("train.py", compose_job("train.py", job))
+    assert overrides_of(pws)["select"] == ov["hydra.sweep.dir"]
+    assert overrides_of(pws)["grid.stride_ratio"] == "[0.7,0.85,1.0,1.15,1.3]"
+    assert dry_run("mee_search", *flags, "--alphas", "1.25,1.75")[0][0] == "python"
+    for bad, message in (
+        (("--finetune", str(ckpt)), "--finetune needs --iterations N"),
+        (("--finetune", str(tmp_path / "none.pt"), "--iterations", "5"), "does not exist"),
+        (("--alphas", "1.0;2.0"), "--alphas '1.0;2.0' is not allowed"),
+    ):
+        res = subprocess.run(
+            ["bash", str(ROOT / "launchers" / "mee_search.sh"), "--dry-run", *bad],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert res.returncode == 2 and message in res.stderr, (bad, res.stderr)
+
+
 def test_hei_ablation_rollouts_read_the_trained_generators():
     train, rollout, report = dry_run("hei_ablation")
     assert overrides_of(train)["reward"] == "hei,assist,none" and overrides_of(train)["exo"] == "gems"
