@@ -59,8 +59,7 @@ def compose(overrides: list[str]):
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = hydra_compose("train", ["exo=gems", "pathology=healthy", "logger=none", *overrides])
-    prepare(cfg)  # validates and sets torch threads as train.py does
-    return cfg
+    return prepare(cfg)  # validates, sets torch threads and types the config as train.py does
 
 
 def measure(cfg, iterations: int, batches: list | None = None) -> dict[str, float]:

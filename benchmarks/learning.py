@@ -33,6 +33,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from exoplore.apps.common import prepare  # noqa: E402
+from exoplore.config import config_dict  # noqa: E402
 from exoplore.learn.trainer import Trainer  # noqa: E402
 from exoplore.learn.training_env import make_training_env  # noqa: E402
 from exoplore.tracking import Tracker  # noqa: E402
@@ -124,14 +125,14 @@ def first_reaching(rows: list[dict], unassisted: bool) -> dict | None:
 
 def train_rows(args) -> list[dict]:
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=BASE + args.overrides)
-    prepare(cfg)
-    torch.manual_seed(int(cfg.seed))
+        composed = compose("train", overrides=BASE + args.overrides)
+    cfg = prepare(composed)
+    torch.manual_seed(cfg.seed)
     args.out.mkdir(parents=True, exist_ok=True)
     env = make_training_env(cfg)
     rows = []
     start = time.perf_counter()
-    with Tracker(cfg.logger, args.out, config=cfg, run_name="learning-benchmark") as tracker:
+    with Tracker(cfg.logger, args.out, config=config_dict(cfg), run_name="learning-benchmark") as tracker:
         trainer = Trainer(cfg, env, args.out, tracker, progress=False)
         print(HEADER)
         while time.perf_counter() - start < 60.0 * args.minutes and trainer.iteration < cfg.iterations:

@@ -39,8 +39,7 @@ def compose(overrides: list[str]):
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
         cfg = hydra_compose("train", ["exo=gems", "pathology=healthy", "logger=none", *overrides])
-    prepare(cfg)  # validates and sets torch threads as train.py does
-    return cfg
+    return prepare(cfg)  # validates, sets torch threads and types the config as train.py does
 
 
 def raw_control_rate(env, steps: int) -> float:

@@ -458,6 +458,8 @@ class TrainConfig:
         check(self.torch_threads >= 1, "torch_threads", self.torch_threads, ">= 1")
         n, workers = self.env.num_envs, self.collector.workers
         check(n % workers == 0, "collector.workers", workers, f"a divisor of env.num_envs={n}")
+        fpb = self.ppo.frames_per_batch
+        check(fpb % n == 0, "ppo.frames_per_batch", fpb, f"a multiple of env.num_envs={n}")
 
 
 def register_schemas() -> None:
@@ -491,6 +493,28 @@ def train_config(cfg: Any) -> TrainConfig:
         raise ConfigError(f"expected a TrainConfig, a DictConfig or a mapping, got {type(cfg).__name__}")
     check_known_keys(node, TrainConfig)
     return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(TrainConfig), node))
+
+
+def config_yaml(cfg: TrainConfig) -> str:
+    """The YAML text a checkpoint and a generator export store of ``cfg`` (the text OmegaConf
+    writes for the composed config it came from: same keys, same order, same values)."""
+    return OmegaConf.to_yaml(OmegaConf.structured(cfg))
+
+
+def config_dict(cfg: TrainConfig) -> dict[str, Any]:
+    """``cfg`` as plain nested dicts and lists (the tracker's record, the resume comparison)."""
+    return OmegaConf.to_container(OmegaConf.structured(cfg))
+
+
+def require_train_config(cfg: Any, who: str) -> TrainConfig:
+    """``cfg`` itself if it is a :class:`TrainConfig`; a TypeError naming ``who`` otherwise (the
+    app converts the composed config once: :func:`validate`, or :func:`train_config`)."""
+    if not isinstance(cfg, TrainConfig):
+        raise TypeError(
+            f"{who} takes a TrainConfig, got {type(cfg).__name__}; "
+            "exoplore.config.train_config(cfg) converts a composed config"
+        )
+    return cfg
 
 
 def validate(cfg: DictConfig) -> TrainConfig:

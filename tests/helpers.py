@@ -12,6 +12,7 @@ import torch
 from omegaconf import OmegaConf
 from torchrl.data import Unbounded
 
+from exoplore.config import train_config
 from exoplore.learn.export import export_generator, load_generator
 from exoplore.learn.posenet import make_posenet
 from exoplore.learn.trainer import Trainer
@@ -289,4 +290,4 @@ def make_severity_trainer(cfg, run_dir, mode: str = "adaptive", seed: int = 0, *
         mcn_hidden=tuple(cfg.mcn.hidden),
         seed=int(cfg.seed),
     )
-    return Trainer(cfg, env, run_dir, progress=False)
+    return Trainer(train_config(cfg), env, run_dir, progress=False)

@@ -9,7 +9,7 @@ from typing import Any
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from exoplore.config import validate
+from exoplore.config import TrainConfig, validate
 from exoplore.tracking import Tracker, sweep_group
 
 
@@ -20,16 +20,19 @@ def load_components() -> None:
     import exoplore.rewards  # noqa: F401
 
 
-def prepare(cfg: DictConfig) -> None:
-    """Validate ``cfg`` (every range, every registry name) and set the process-wide threads.
+def prepare(cfg: DictConfig) -> TrainConfig:
+    """Validate ``cfg`` (every range, every registry name), set the process-wide threads and
+    return the typed config (:class:`~exoplore.config.TrainConfig`), the one conversion of the
+    composed config that the library below takes.
 
     Raises :class:`~exoplore.config.ConfigError`; the apps print it as one line (exoplore/apps/cli.py).
     """
     import torch
 
     load_components()
-    validate(cfg)
-    torch.set_num_threads(cfg.torch_threads)
+    typed = validate(cfg)
+    torch.set_num_threads(typed.torch_threads)
+    return typed
 
 
 def run_dir() -> Path:

@@ -10,12 +10,12 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import prepare, run_dir
 from exoplore.apps.runlock import run_dir_lock
-from exoplore.config import ConfigError
+from exoplore.config import ConfigError, TrainConfig, config_yaml
 
 log = logging.getLogger(__name__)
 
@@ -25,14 +25,12 @@ def looks_like_path(value: str) -> bool:
     return "/" in value or value.startswith((".", "~"))
 
 
-def check_resume(cfg: DictConfig) -> None:
+def check_resume(cfg: TrainConfig) -> None:
     """``resume=PATH`` names a checkpoint file, a folder of them or a run dir: checked before the
     env is built (the trainer would fail only after building it). Whether the checkpoints are
     valid is the trainer's check."""
-    resume = cfg.get("resume")
-    if not resume or not looks_like_path(str(resume)):
-        return
-    check_checkpoint_path("resume", str(resume))
+    if cfg.resume and looks_like_path(cfg.resume):
+        check_checkpoint_path("resume", cfg.resume)
 
 
 def check_checkpoint_path(key: str, value: str) -> Path:
@@ -52,37 +50,38 @@ def check_checkpoint_path(key: str, value: str) -> Path:
     return path
 
 
-def check_init_from(cfg: DictConfig) -> None:
+def check_init_from(cfg: TrainConfig) -> None:
     """``init_from=PATH``: a checkpoint the networks can come from, read now (the trainer would
     read it only after building the env and logging the config)."""
-    init_from = cfg.get("init_from")
-    if not init_from:
+    if not cfg.init_from:
         return
     from exoplore.learn.resume import find_init
 
-    check_checkpoint_path("init_from", str(init_from))
-    find_init(str(init_from))  # a checkpoint that does not load: ConfigError naming init_from
+    check_checkpoint_path("init_from", cfg.init_from)
+    find_init(cfg.init_from)  # a checkpoint that does not load: ConfigError naming init_from
 
 
-def validate_train(cfg: DictConfig) -> None:
-    """Everything ``train.py`` checks before any work (also run by :func:`exoplore.apps.cli.launch`)."""
-    prepare(cfg)
-    check_resume(cfg)
-    check_init_from(cfg)
+def validate_train(cfg: DictConfig) -> TrainConfig:
+    """Everything ``train.py`` checks before any work (also run by :func:`exoplore.apps.cli.launch`);
+    returns the typed config, the one conversion of the composed config the library takes."""
+    typed = prepare(cfg)
+    check_resume(typed)
+    check_init_from(typed)
+    return typed
 
 
 def run(cfg: DictConfig) -> dict[str, float | str]:
     """The ``train.py`` app: checks, then training; returns the last iteration's metrics and the
     exported generator's path (``generator``), what a sweeper reads of a job."""
-    return run_checked(lambda: validate_train(cfg), lambda _: _train(cfg))
+    return run_checked(lambda: validate_train(cfg), _train)
 
 
-def _train(cfg: DictConfig) -> dict[str, float | str]:
+def _train(cfg: TrainConfig) -> dict[str, float | str]:
     from exoplore.learn.resume import find_resume
     from exoplore.learn.run import run as train
 
     with run_dir_lock(run_dir()):  # one writer: before resume=fresh deletes or a resume reads
         resume = find_resume(cfg, run_dir())  # a refused resume is one line, before the config dump
-        log.info("composed config:\n%s", OmegaConf.to_yaml(cfg, resolve=True))
+        log.info("composed config:\n%s", config_yaml(cfg))
         result = train(cfg, run_dir(), resume=resume)
         return {**result.metrics, "generator": str(result.generator)}

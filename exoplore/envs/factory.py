@@ -19,7 +19,7 @@ import torch
 import exoplore.mee as mee_pkg
 import exoplore.pathology as pathology_pkg
 import exoplore.rewards  # noqa: F401  (registers the reward terms)
-from exoplore.config import Phase0SamplerConfig, TrainConfig, resolve_threads
+from exoplore.config import Phase0SamplerConfig, TrainConfig, require_train_config, resolve_threads
 from exoplore.envs.gait_env import PHASE0_SEED_OFFSET, GaitEnv
 from exoplore.envs.simulation import GaitSimulation, ParamRanges
 from exoplore.envs.torch_models import MCNActivations, MetabolicRate
@@ -46,7 +46,6 @@ def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
         uniform_mix=cfg.uniform_mix,
         ema=cfg.ema,
         seed=seed + PHASE0_SEED_OFFSET,
-        key="env.phase0_sampler",
     )
 
 
@@ -62,11 +61,7 @@ def make_env(
     (``num_envs`` overrides it). ``mcn``: the MCN module (``mcn(A, tau_active) -> a``), or a
     factory ``mcn(related_rows, n_leg_dofs) -> module`` for a fresh one sized to this body.
     ``cfg`` is typed: :func:`exoplore.config.train_config` makes one from a composed config."""
-    if not isinstance(cfg, TrainConfig):
-        raise TypeError(
-            f"make_env takes a TrainConfig, got {type(cfg).__name__}; "
-            "exoplore.config.train_config(cfg) converts a composed config"
-        )
+    require_train_config(cfg, "make_env")
     if mcn is None:
         raise TypeError(
             "make_env needs the MCN: a module, or a factory (related_rows, n_leg_dofs) -> module "

@@ -23,6 +23,7 @@ streams: worker ``w`` seeds its env and its torch RNG (the policy's exploration 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import time
@@ -30,13 +31,12 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import Compose, EnvBase, ExplorationType, RewardSum, StepCounter, TransformedEnv
 from torchrl.weight_update import SharedMemWeightSyncScheme
 
-from exoplore.config import ConfigError, resolve_threads
+from exoplore.config import CollectorConfig, ConfigError, RayClusterConfig, TrainConfig, resolve_threads
 from exoplore.learn.curriculum import Curriculum
 from exoplore.learn.env_parts import EnvParts
 
@@ -44,7 +44,6 @@ log = logging.getLogger(__name__)
 
 __all__ = ["CollectorError", "RemoteCollector", "WorkerEnv", "WorkerEnvFactory", "make_collector"]
 
-BACKENDS = ("local", "processes", "ray")
 WORKER_SEED_STRIDE = 1_000_003  # above any iteration count, so resumed seeds (seed + it) stay apart
 RAY_FOREVER = 2**62  # RayCollector has no "endless" total_frames (-1 would collect nothing)
 
@@ -91,32 +90,33 @@ class WorkerEnv(TransformedEnv):
 
 
 class WorkerEnvFactory:
-    """``create_env_fn`` of one worker: the trainer's ``env_factory`` at ``num_envs`` sims with
-    ``threads`` physics threads, seeded with ``seed`` (env and torch, in the worker's process),
-    with the central state at construction (so the first reset sees the curriculum's spread)."""
+    """``create_env_fn`` of one worker: the trainer's ``env_factory`` on :meth:`worker_config`,
+    seeded with ``seed`` (env and torch, in the worker's process), with the central state at
+    construction (so the first reset sees the curriculum's spread). It pickles as it is (the
+    config is plain dataclasses) for the processes and the Ray backend alike."""
 
     def __init__(
         self,
-        env_factory: Callable[[DictConfig], EnvBase],
-        cfg: DictConfig,
+        env_factory: Callable[[TrainConfig], EnvBase],
+        cfg: TrainConfig,
         num_envs: int,
         threads: int,
         seed: int,
         state: dict[str, Any],
     ) -> None:
         self.env_factory = env_factory
-        self.cfg_yaml = OmegaConf.to_yaml(cfg)  # plain text: pickles the same way for any backend
+        self.cfg = cfg
         self.num_envs, self.threads, self.seed, self.state = num_envs, threads, seed, state
 
-    def worker_config(self) -> DictConfig:
-        cfg = OmegaConf.create(self.cfg_yaml)
-        cfg.env.num_envs = self.num_envs
-        cfg.env.physics_threads = self.threads
-        return cfg
+    def worker_config(self) -> TrainConfig:
+        """The run's config for this worker's share: ``num_envs`` sims on ``threads`` physics
+        threads, collected where they are built (so its checks hold for the share alone)."""
+        env = dataclasses.replace(self.cfg.env, num_envs=self.num_envs, physics_threads=self.threads)
+        return dataclasses.replace(self.cfg, env=env, collector=CollectorConfig())
 
     def __call__(self) -> WorkerEnv:
         cfg = self.worker_config()
-        torch.set_num_threads(int(cfg.get("torch_threads", 1)))
+        torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(self.seed)  # the policy's exploration noise in this worker
         env = self.env_factory(cfg)
         env.set_seed(self.seed)
@@ -275,21 +275,21 @@ def _is_lost_worker(err: Exception) -> bool:
 
 
 def make_collector(
-    cfg: DictConfig,
+    cfg: TrainConfig,
     env: EnvBase,
     policy: torch.nn.Module,
-    frames_per_batch: int,
     *,
     curriculum: Curriculum | None = None,
-    env_factory: Callable[[DictConfig], EnvBase] | None = None,
+    env_factory: Callable[[TrainConfig], EnvBase] | None = None,
     seed: int = 0,
 ) -> Collector | RemoteCollector:
     """The collector ``cfg.collector`` asks for over ``env`` (batch ``[N]``, with the episode
-    statistics) and ``policy``, gathering ``frames_per_batch`` steps per batch.
+    statistics) and ``policy``, gathering ``cfg.ppo.frames_per_batch`` steps per batch.
 
     ``env_factory(cfg) -> env`` builds a worker's env (default: the training env); ``seed`` is
     the run's env seed (the resumed run's, too) and ``curriculum`` the trainer's."""
-    backend, workers = collector_setting(cfg)
+    backend, workers = cfg.collector.backend, cfg.collector.workers
+    frames_per_batch = cfg.ppo.frames_per_batch
     if backend == "local":
         return Collector(
             env,
@@ -300,10 +300,6 @@ def make_collector(
             auto_register_policy_transforms=False,
         )
     num_envs = int(env.batch_size[0])
-    if num_envs % workers:
-        raise ConfigError(
-            f"collector.workers={workers} is not allowed; allowed: a divisor of env.num_envs={num_envs}"
-        )
     if env_factory is None:
         from exoplore.learn.training_env import make_training_env as env_factory
     base_env = env.base_env if isinstance(env, TransformedEnv) else env
@@ -319,18 +315,7 @@ def make_collector(
     return RemoteCollector(inner, backend, policy, state, factories)
 
 
-def collector_setting(cfg: DictConfig) -> tuple[str, int]:
-    """``(backend, workers)`` of ``cfg.collector``; a config without the key collects locally."""
-    node = cfg.get("collector") if hasattr(cfg, "get") else None
-    if node is None:
-        return "local", 1
-    backend, workers = str(node.get("backend", "local")), int(node.get("workers", 1))
-    if backend not in BACKENDS:
-        raise ConfigError(f"collector.backend={backend!r} is not allowed; allowed: {', '.join(BACKENDS)}")
-    return backend, workers
-
-
-def _processes(cfg: DictConfig, factories: list, policy: torch.nn.Module, fpb: int) -> MultiSyncCollector:
+def _processes(cfg: TrainConfig, factories: list, policy: torch.nn.Module, fpb: int) -> MultiSyncCollector:
     return MultiSyncCollector(
         factories,
         policy,
@@ -343,11 +328,11 @@ def _processes(cfg: DictConfig, factories: list, policy: torch.nn.Module, fpb: i
         cat_results=0,  # [N/W, T] per worker -> [N, T], worker 0's sims first
         use_buffers=True,  # what cat_results=0 needs (TorchRL would assume it with a warning)
         num_threads=torch.get_num_threads(),  # leave the trainer's own threads alone
-        num_sub_threads=int(cfg.get("torch_threads", 1)),
+        num_sub_threads=cfg.torch_threads,
     )
 
 
-def _ray(cfg: DictConfig, factories: list, policy: torch.nn.Module, fpb: int) -> Any:
+def _ray(cfg: TrainConfig, factories: list, policy: torch.nn.Module, fpb: int) -> Any:
     try:
         from torchrl.collectors.distributed import RayCollector
     except ImportError as err:  # pragma: no cover - torchrl always ships it
@@ -375,16 +360,14 @@ def _ray(cfg: DictConfig, factories: list, policy: torch.nn.Module, fpb: int) ->
     )
 
 
-def ray_init_config(node: Any) -> dict[str, Any]:
+def ray_init_config(node: RayClusterConfig) -> dict[str, Any]:
     """``ray.init`` arguments used when no Ray runtime is up in this process yet: join the
     cluster at ``address`` or (address null) start a local one of ``num_cpus`` CPUs."""
-    address = node.get("address")
-    if address:
-        return {"address": str(address), "log_to_driver": True}  # the cluster sets its own resources
-    num_cpus = node.get("num_cpus")
+    if node.address:
+        return {"address": node.address, "log_to_driver": True}  # the cluster sets its own resources
     return {
         "address": None,
-        "num_cpus": None if num_cpus is None else int(num_cpus),
+        "num_cpus": node.num_cpus,
         "include_dashboard": False,
         "log_to_driver": True,
     }

@@ -3,8 +3,9 @@
 docs/method.md sec. 8 (impl): the arm and energy weights ramp over PPO iterations 2000-3000 (owned
 by the reward composer, ``env.reward_composer.set_iteration``), and gait parameters start at
 their mean and widen to uniform over the configured ranges over iterations 500-2000
-(``env.set_gait_param_spread(frac)``, 0 = at the mean, 1 = uniform). Both are pure functions of
-the iteration, so the curriculum state a checkpoint needs is the iteration itself.
+(``env.gait_spread_iters``; ``env.set_gait_param_spread(frac)``, 0 = at the mean, 1 = uniform).
+Both are pure functions of the iteration, so the curriculum state a checkpoint needs is the
+iteration itself.
 """
 
 from __future__ import annotations
@@ -12,30 +13,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from omegaconf import OmegaConf
-
-# Impl defaults (docs/method.md sec. 8); overridable by `env.gait_spread_iters: [from, to]` once the
-# env schema has that key.
-GAIT_SPREAD_ITERS = (500, 2000)
-
 
 @dataclass(frozen=True)
 class GaitSpreadSchedule:
-    """Spread fraction: 0 up to ``from_iter``, 1 from ``to_iter`` on, linear in between."""
+    """Spread fraction: 0 up to ``from_iter``, 1 from ``to_iter`` on, linear in between
+    (``env.gait_spread_iters``, checked by :class:`exoplore.config.EnvConfig`)."""
 
-    from_iter: int = GAIT_SPREAD_ITERS[0]
-    to_iter: int = GAIT_SPREAD_ITERS[1]
-
-    def __post_init__(self) -> None:
-        if not (
-            isinstance(self.from_iter, int)
-            and isinstance(self.to_iter, int)
-            and 0 <= self.from_iter <= self.to_iter
-        ):
-            raise ValueError(
-                f"gait spread iterations ({self.from_iter!r}, {self.to_iter!r}) are not "
-                "allowed; allowed: integers with 0 <= from_iter <= to_iter"
-            )
+    from_iter: int
+    to_iter: int
 
     def __call__(self, iteration: int) -> float:
         if iteration >= self.to_iter:
@@ -43,19 +28,6 @@ class GaitSpreadSchedule:
         if iteration <= self.from_iter:
             return 0.0
         return (iteration - self.from_iter) / (self.to_iter - self.from_iter)
-
-    @classmethod
-    def from_config(cls, cfg: Any) -> GaitSpreadSchedule:
-        """From ``cfg.env.gait_spread_iters`` if present, else the impl's 500-2000."""
-        if not OmegaConf.is_config(cfg):
-            return cls()
-        iters = OmegaConf.select(cfg, "env.gait_spread_iters", default=None)
-        if iters is None:
-            return cls()
-        iters = list(iters)
-        if len(iters) != 2:
-            raise ValueError(f"env.gait_spread_iters={iters} is not allowed; allowed: [from_iter, to_iter]")
-        return cls(int(iters[0]), int(iters[1]))
 
 
 class Curriculum:
@@ -66,9 +38,9 @@ class Curriculum:
     and ``curriculum/weight/<term>`` for every reward weight.
     """
 
-    def __init__(self, env: Any, spread: GaitSpreadSchedule | None = None) -> None:
+    def __init__(self, env: Any, spread: GaitSpreadSchedule) -> None:
         self.env = env
-        self.spread = spread or GaitSpreadSchedule()
+        self.spread = spread
         self.composer = getattr(env, "reward_composer", None)
         self._set_spread = getattr(env, "set_gait_param_spread", None)
         self.iteration: int | None = None

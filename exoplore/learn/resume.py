@@ -34,7 +34,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.config import ConfigError, TrainConfig
+from exoplore.config import ConfigError, TrainConfig, config_dict
 from exoplore.learn.checkpoint import CheckpointError, list_checkpoints, read_checkpoint, scan_checkpoints
 from exoplore.registry import read_stored_config
 
@@ -87,7 +87,7 @@ class ResumePoint:
     source: Path
 
 
-def find_resume(cfg: DictConfig, run_dir: str | Path) -> ResumePoint | None:
+def find_resume(cfg: TrainConfig, run_dir: str | Path) -> ResumePoint | None:
     """The checkpoint this run continues from, or None to start at iteration 0.
 
     The run dir's own newest valid checkpoint comes first, then ``cfg.resume`` (a checkpoint
@@ -95,13 +95,13 @@ def find_resume(cfg: DictConfig, run_dir: str | Path) -> ResumePoint | None:
     only invalid checkpoints or the checkpoint's config differs in a key that is not safe.
     """
     run_dir = Path(run_dir)
-    resume = cfg.get("resume")
+    resume = cfg.resume
     if resume == FRESH:
         start_fresh(run_dir)
         return None
     point = _from_folder(run_dir / CHECKPOINT_DIR, run_dir / CHECKPOINT_DIR)
     if point is None and resume:
-        point = _from_resume_path(str(resume))
+        point = _from_resume_path(resume)
     if point is not None:
         check_compatible(point, cfg)
     return point
@@ -174,15 +174,16 @@ def _from_resume_path(resume: str, key: str = "resume") -> ResumePoint:
 
 
 # ------------------------------------------------------------------------------ compatibility
-def check_compatible(point: ResumePoint, cfg: DictConfig) -> None:
+def check_compatible(point: ResumePoint, cfg: TrainConfig) -> None:
     """Refuse to resume ``point`` under ``cfg`` if they differ outside :data:`RESUME_SAFE_KEYS`."""
     stored = stored_config(point.state, f"resume: {point.source}")
     if stored is None:
         log.warning("%s stores no config: resuming without checking that it matches", point.source)
         return
-    differing = [k for k in config_differences(stored, as_dict(cfg)) if not is_safe(k)]
+    current = config_dict(cfg)
+    differing = [k for k in config_differences(stored, current) if not is_safe(k)]
     if differing:
-        old, new = flatten(stored), flatten(as_dict(cfg))
+        old, new = flatten(stored), flatten(current)
         changes = ", ".join(
             f"{k} ({short(old.get(k, MISSING))} -> {short(new.get(k, MISSING))})" for k in differing
         )
@@ -210,10 +211,8 @@ def stored_config(state: dict[str, Any], source: str = "the checkpoint") -> dict
     return as_dict(node)
 
 
-def as_dict(cfg: Any) -> dict[str, Any]:
-    """Plain nested dict of a config, resolved where its interpolations resolve."""
-    if not OmegaConf.is_config(cfg):
-        return dict(cfg)
+def as_dict(cfg: DictConfig) -> dict[str, Any]:
+    """Plain nested dict of a stored config, resolved where its interpolations resolve."""
     try:
         return OmegaConf.to_container(cfg, resolve=True)
     except Exception:  # noqa: BLE001 - e.g. ${hydra:...} outside a Hydra job: compare as written

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from omegaconf import DictConfig
 from torchrl.envs import EnvBase
 
+from exoplore.config import TrainConfig, config_dict, require_train_config
 from exoplore.learn.resume import ResumePoint, find_resume
 from exoplore.learn.trainer import FIND, Trainer
 from exoplore.learn.training_env import make_training_env
@@ -30,34 +30,36 @@ class TrainResult:
 
 
 def run(
-    cfg: DictConfig,
+    cfg: TrainConfig,
     run_dir: str | Path,
-    env_factory: Callable[[DictConfig], EnvBase] | None = None,
+    env_factory: Callable[[TrainConfig], EnvBase] | None = None,
     progress: bool = True,
     resume: ResumePoint | None | object = FIND,
 ) -> TrainResult:
     """Train (or resume) a generator in ``run_dir`` and export it; returns the export's path and
     the last iteration's metrics.
 
+    ``cfg`` is the typed root config (the app's :func:`exoplore.config.validate`).
     ``env_factory(cfg) -> env`` builds the batched env (default:
     :func:`exoplore.learn.training_env.make_training_env`, a fresh MCN).
     Metrics go to an :class:`exoplore.tracking.Tracker` built from ``cfg.logger``. The resume
     checks (:func:`exoplore.learn.resume.find_resume`) run first, before the env is built,
     unless the caller ran them and passes their ``resume``.
     """
+    require_train_config(cfg, "run")
     if env_factory is None:
         env_factory = make_training_env
     run_dir = Path(run_dir)
     if resume is FIND:
         resume = find_resume(cfg, run_dir)
-    torch.manual_seed(int(cfg.seed))  # the env may initialise its MCN when it is built
+    torch.manual_seed(cfg.seed)  # the env may initialise its MCN when it is built
     env = env_factory(cfg)
     try:
         with Tracker(
             cfg.logger,
             run_dir,
-            config=cfg,
-            run_name=str(cfg.get("experiment_name", "run")),
+            config=config_dict(cfg),
+            run_name=cfg.experiment_name,
             group=sweep_group(),
             resume_step=0 if resume is None else resume.iteration,
         ) as tracker:

@@ -30,12 +30,11 @@ from typing import Any
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, TransformedEnv
 from tqdm.auto import tqdm
 
-from exoplore.config import ConfigError, resolve_threads
+from exoplore.config import ConfigError, TrainConfig, config_yaml, require_train_config, resolve_threads
 from exoplore.learn.checkpoint import capture_rng_state, restore_rng_state, save_checkpoint
 from exoplore.learn.collectors import make_collector
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
@@ -67,7 +66,8 @@ FIND = object()  # Trainer(resume=FIND): look for the checkpoint itself (exoplor
 class Trainer:
     """PoseNet PPO + MCN training on a batched env; ``train()`` runs to ``cfg.iterations``.
 
-    ``cfg`` is the composed ``train`` config (DictConfig). ``env`` is the batched TorchRL env
+    ``cfg`` is the typed root config (:class:`exoplore.config.TrainConfig`, checked once by the
+    app: :func:`exoplore.config.validate`). ``env`` is the batched TorchRL env
     (batch ``[N]``, key contract in ``exoplore.envs``); the optional parts it may have are the
     Protocols of :mod:`exoplore.learn.env_parts` (the samplers are fed the finished episodes'
     ``("info", "severity" | "phase0")`` and lengths). ``tracker`` is an
@@ -80,15 +80,15 @@ class Trainer:
 
     def __init__(
         self,
-        cfg: DictConfig,
+        cfg: TrainConfig,
         env: EnvBase,
         run_dir: str | Path,
         tracker: Any = None,
         progress: bool = True,
         resume: ResumePoint | None | object = FIND,
-        env_factory: Callable[[DictConfig], EnvBase] | None = None,
+        env_factory: Callable[[TrainConfig], EnvBase] | None = None,
     ) -> None:
-        self.cfg = cfg
+        self.cfg = require_train_config(cfg, "Trainer")
         self.base_env = env.base_env if isinstance(env, TransformedEnv) else env
         self.env = env = with_episode_stats(env)
         self.run_dir = Path(run_dir)
@@ -98,19 +98,13 @@ class Trainer:
         if len(env.batch_size) != 1:
             raise ValueError(f"the env must have batch size [N], got {list(env.batch_size)}")
         self.num_envs = int(env.batch_size[0])
-        fpb = int(cfg.ppo.frames_per_batch)
-        if fpb % self.num_envs:
-            raise ConfigError(
-                f"ppo.frames_per_batch={fpb} is not allowed; allowed: a multiple of "
-                f"env.num_envs={self.num_envs}"
-            )
         self.control_hz = float(cfg.env.control_hz)
-        self.update_threads = resolve_threads(cfg.get("update_threads", 1))
-        self._seed_everything(int(cfg.seed))
+        self.update_threads = resolve_threads(cfg.update_threads)
+        self._seed_everything(cfg.seed)
         self._build_learners(cfg, env)
-        self._start(cfg, env, fpb, resume, env_factory)
+        self._start(cfg, env, resume, env_factory)
 
-    def _build_learners(self, cfg: DictConfig, env: EnvBase) -> None:
+    def _build_learners(self, cfg: TrainConfig, env: EnvBase) -> None:
         """PoseNet and its PPO, the MCN's trainer, the curriculum and the episode bookkeeping."""
         parts = EnvParts.of(env)
         obs_dim = int(env.observation_spec["observation"].shape[-1])
@@ -120,7 +114,7 @@ class Trainer:
         self.mcn_trainer = None
         if self.mcn is not None:
             self.mcn_trainer = MCNTrainer(self.mcn, cfg.mcn, parts.muscle_groups)
-        self.curriculum = Curriculum(self.base_env, GaitSpreadSchedule.from_config(cfg))
+        self.curriculum = Curriculum(self.base_env, GaitSpreadSchedule(*cfg.env.gait_spread_iters))
         self.episodes = EpisodeTracker(self.num_envs)
         self.severity_sampler = parts.samplers["severity_sampler"]  # None: healthy
         self.phase0_sampler = parts.samplers["phase0_sampler"]  # None: uniform
@@ -131,15 +125,15 @@ class Trainer:
         self._last_saved: int | None = None
         self._dirty = False  # True while an update is half-applied (never checkpoint then)
 
-    def _start(self, cfg: DictConfig, env: EnvBase, fpb: int, resume, env_factory) -> None:
+    def _start(self, cfg: TrainConfig, env: EnvBase, resume, env_factory) -> None:
         """Where the run starts (its own checkpoint, ``init_from``'s networks or iteration 0),
         then the collector."""
         if resume is FIND:
             resume = find_resume(cfg, self.run_dir)
-        init = find_init(cfg.init_from) if resume is None and cfg.get("init_from") else None
+        init = find_init(cfg.init_from) if resume is None and cfg.init_from else None
         if resume is not None:
             # Fresh episodes for the resumed run: reseed the env so they are not a replay of the first ones.
-            env.set_seed(int(cfg.seed) + resume.iteration)
+            env.set_seed(cfg.seed + resume.iteration)
             self.init_source = resume.state["init_source"]
             self.iteration = resume.iteration
         elif init is not None:
@@ -151,10 +145,9 @@ class Trainer:
             cfg,
             env,
             self.posenet.actor,
-            fpb,
             curriculum=self.curriculum,
             env_factory=env_factory,
-            seed=int(cfg.seed) + (0 if resume is None else resume.iteration),
+            seed=cfg.seed + (0 if resume is None else resume.iteration),
         )
         self._batches = iter(self.collector)
         if resume is not None:  # after the collector, so its start-up reset does not shift any RNG
@@ -234,7 +227,7 @@ class Trainer:
         )
         if self.tracker is not None:
             self.tracker.log(metrics, step=self.iteration)
-        if self.iteration % int(self.cfg.checkpoint_every) == 0:
+        if self.iteration % self.cfg.checkpoint_every == 0:
             self.save()
         return metrics
 
@@ -266,8 +259,7 @@ class Trainer:
         assist = self.root_assist
         if assist is None:
             return {}
-        horizon = float(self.cfg.env.horizon_s)
-        changed = assist.update(self.iteration, mean_episode_s, horizon, term_means)
+        changed = assist.update(self.iteration, mean_episode_s, self.cfg.env.horizon_s, term_means)
         return {"assist/level": float(assist.level), "assist/decayed": float(changed)}
 
     # ------------------------------------------------------------------------------- the loop
@@ -277,7 +269,7 @@ class Trainer:
         SIGTERM or SIGINT (``kill PID``, Ctrl-C) stops it after the current iteration, which is
         checkpointed (and exported by :func:`run`); a second signal stops it at once, like the
         default handlers, and the newest checkpoint is then the last one written."""
-        total = int(self.cfg.iterations)
+        total = self.cfg.iterations
         metrics: dict[str, float] = {}
         bar = tqdm(total=total, initial=self.iteration, disable=not self.progress, desc="train", unit="it")
         try:
@@ -326,7 +318,7 @@ class Trainer:
             },
             "root_assist": None if self.root_assist is None else self.root_assist.state_dict(),
             "rng": capture_rng_state(),
-            "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
+            "config": config_yaml(self.cfg),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -338,7 +330,7 @@ class Trainer:
                 raise ValueError("the checkpoint has no MCN but this env has one")
             self.mcn_trainer.load_state_dict(state["mcn_trainer"])
             for group in self.mcn_trainer.optimizer.param_groups:  # mcn.lr may change on resume
-                group["lr"] = float(self.cfg.mcn.lr)
+                group["lr"] = self.cfg.mcn.lr
         self.iteration = int(state["iteration"])
         self.frames = int(state["frames"])
         self.init_source = state["init_source"]
@@ -369,9 +361,9 @@ class Trainer:
             "frames": self.frames,
             "init_from": self.init_source,
             "control_hz": self.control_hz,
-            "experiment_name": str(self.cfg.get("experiment_name", "")),
-            "seed": int(self.cfg.seed),
-            "config": OmegaConf.to_yaml(self.cfg) if OmegaConf.is_config(self.cfg) else str(self.cfg),
+            "experiment_name": self.cfg.experiment_name,
+            "seed": self.cfg.seed,
+            "config": config_yaml(self.cfg),
         }
         return export_generator(
             path or self.run_dir / GENERATOR_FILE, self.posenet.actor, self.mcn, self.posenet.normalizer, meta

@@ -26,7 +26,6 @@ from exoplore.learn.collectors import (
     CollectorError,
     RemoteCollector,
     central_state,
-    collector_setting,
     load_central_state,
 )
 from exoplore.learn.resume import is_safe
@@ -56,14 +55,14 @@ STEP_KEYS = [
 
 def trainer_on(compose, tmp_path, backend: str, extra=()):
     cfg = compose(TINY + [f"collector={backend}", *WORKERS, *extra])
-    return Trainer(cfg, make_stub_env(cfg), tmp_path, progress=False, env_factory=make_stub_env)
+    return Trainer(train_config(cfg), make_stub_env(cfg), tmp_path, progress=False, env_factory=make_stub_env)
 
 
 # ----------------------------------------------------------------------------------- config
 def test_local_is_the_default_and_builds_the_plain_collector(compose, tmp_path):
     cfg = compose(TINY + ["iterations=1"])
     assert cfg.collector.backend == "local" and cfg.collector.workers == 1
-    trainer = Trainer(cfg, make_stub_env(cfg), tmp_path, progress=False)
+    trainer = Trainer(train_config(cfg), make_stub_env(cfg), tmp_path, progress=False)
     assert type(trainer.collector) is Collector
     trainer.close()
 
@@ -71,7 +70,6 @@ def test_local_is_the_default_and_builds_the_plain_collector(compose, tmp_path):
 def test_a_config_stored_before_the_group_collects_locally(compose):
     stored = OmegaConf.to_container(compose(TINY), resolve=True)
     del stored["collector"]
-    assert collector_setting(OmegaConf.create(stored)) == ("local", 1)
     assert train_config(stored).collector.backend == "local"  # the schema's default fills it in
 
 
@@ -181,7 +179,7 @@ def check_killed_worker(compose, tmp_path, backend: str, kill) -> None:
         trainer.close()
     assert [i for i, _ in list_checkpoints(tmp_path / "checkpoints")] == [1]
     cfg = compose(TINY + ["iterations=2"])  # resumed on the local collector
-    resumed = Trainer(cfg, make_stub_env(cfg), tmp_path, progress=False)
+    resumed = Trainer(train_config(cfg), make_stub_env(cfg), tmp_path, progress=False)
     assert resumed.iteration == 1 and type(resumed.collector) is Collector
     resumed.train()
     resumed.close()

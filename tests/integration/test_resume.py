@@ -20,7 +20,7 @@ import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict
 
-from exoplore.config import ConfigError
+from exoplore.config import ConfigError, train_config
 from exoplore.learn.checkpoint import list_checkpoints
 from exoplore.learn.episodes import unstable_resets
 from exoplore.learn.resume import (
@@ -63,24 +63,24 @@ def no_env(cfg):
 
 
 def train_stub(cfg, run_dir):
-    return run(cfg, run_dir, make_stub_env, progress=False)
+    return run(train_config(cfg), run_dir, make_stub_env, progress=False)
 
 
 # ------------------------------------------------------------------------------ compatibility
 def test_resume_refuses_another_exo_pathology_or_network_width(compose, tmp_path):
     train_stub(compose(TINY + ["iterations=1"]), tmp_path)
     with pytest.raises(ConfigError) as err:
-        run(compose(TINY + ["iterations=2", "exo=none", "pathology=crouch"]), tmp_path, no_env)
+        run(train_config(compose(TINY + ["iterations=2", "exo=none", "pathology=crouch"])), tmp_path, no_env)
     msg = str(err.value)
     assert "\n" not in msg and "exo.enabled (True -> False)" in msg
     assert "pathology.name ('healthy' -> 'crouch')" in msg and "iteration 1" in msg
     assert "resume=fresh" in msg and "iterations" not in msg.split("differing keys:")[1].split(";")[0]
     with pytest.raises(ConfigError, match=r"ppo\.hidden \(\[32, 32\] -> \[16, 16\]\)"):
-        run(compose(TINY + ["iterations=2", "ppo.hidden=[16,16]"]), tmp_path, no_env)
+        run(train_config(compose(TINY + ["iterations=2", "ppo.hidden=[16,16]"])), tmp_path, no_env)
     with pytest.raises(ConfigError, match=r"differing keys: mcn\.hidden .*, reward\.terms\.hei\.weight"):
-        run(compose(TINY + ["mcn.hidden=[8]", "reward.terms.hei.weight=0.5"]), tmp_path, no_env)
+        run(train_config(compose(TINY + ["mcn.hidden=[8]", "reward.terms.hei.weight=0.5"])), tmp_path, no_env)
     with pytest.raises(ConfigError, match=r"differing keys: seed \(0 -> 1\)"):
-        run(compose(TINY + ["seed=1"]), tmp_path, no_env)
+        run(train_config(compose(TINY + ["seed=1"])), tmp_path, no_env)
     assert [s for s, _ in list_checkpoints(tmp_path / "checkpoints")] == [1]  # nothing was touched
 
 
@@ -88,7 +88,8 @@ def test_resume_from_another_run_dir_is_checked_too(compose, tmp_path):
     train_stub(compose(TINY + ["iterations=1"]), tmp_path / "src")
     match = r"src/checkpoints \(iteration 1\).*env\.horizon_s \(4\.0 -> 2\.0\)"
     with pytest.raises(ConfigError, match=match):
-        run(compose(TINY + ["env.horizon_s=2.0", f"resume={tmp_path / 'src'}"]), tmp_path / "dst", no_env)
+        cfg = train_config(compose(TINY + ["env.horizon_s=2.0", f"resume={tmp_path / 'src'}"]))
+        run(cfg, tmp_path / "dst", no_env)
 
 
 def test_resume_allows_the_safe_keys_and_applies_them(compose, tmp_path):
@@ -108,7 +109,7 @@ def test_resume_allows_the_safe_keys_and_applies_them(compose, tmp_path):
         "mcn.epochs=2",
     ]
     cfg = compose(TINY + safe)
-    trainer = Trainer(cfg, make_stub_env(cfg), tmp_path, progress=False)
+    trainer = Trainer(train_config(cfg), make_stub_env(cfg), tmp_path, progress=False)
     assert trainer.iteration == 1 and trainer.num_envs == 8
     assert trainer.mcn_trainer.optimizer.param_groups[0]["lr"] == pytest.approx(3e-4)
     trainer.train()
@@ -136,7 +137,7 @@ def test_a_checkpoint_stored_under_an_old_exo_key_name_is_refused(compose):
     assert config_differences(stored_config(point.state), as_dict(cfg)) == ["exo.gain_nm", "exo.kappa"]
     both = r"differing keys: exo.gain_nm \(.* -> <absent>\), exo.kappa \(<absent> -> "
     with pytest.raises(ConfigError, match=both):
-        check_compatible(point, cfg)
+        check_compatible(point, train_config(cfg))
 
 
 # ------------------------------------------------------------------------------ invalid / fresh
@@ -150,10 +151,10 @@ def test_a_run_dir_of_invalid_checkpoints_is_refused_until_resume_fresh(compose,
         match=r"holds no valid checkpoint: ckpt_2\.pt \(.*truncated.*\), "
         r"ckpt_1\.pt .*resume=fresh",
     ):
-        run(cfg, tmp_path, no_env)
+        run(train_config(cfg), tmp_path, no_env)
     generator = (tmp_path / "generator.pt").read_bytes()
     with pytest.raises(ConfigError, match="holds no valid checkpoint"):  # also with resume=PATH elsewhere
-        run(compose(TINY + [f"resume={tmp_path / 'elsewhere'}"]), tmp_path, no_env)
+        run(train_config(compose(TINY + [f"resume={tmp_path / 'elsewhere'}"])), tmp_path, no_env)
     assert (tmp_path / "generator.pt").read_bytes() == generator
 
     (tmp_path / SCALARS / "stale.csv").write_text("7,1.0\n")
@@ -165,7 +166,7 @@ def test_a_run_dir_of_invalid_checkpoints_is_refused_until_resume_fresh(compose,
 
 def test_a_misspelt_resume_keyword_is_a_config_error(compose, tmp_path):
     with pytest.raises(ConfigError, match="resume='frsh' is not allowed; allowed: 'fresh'"):
-        run(compose(TINY + ["resume=frsh"]), tmp_path, no_env)
+        run(train_config(compose(TINY + ["resume=frsh"])), tmp_path, no_env)
 
 
 # ------------------------------------------------------------------------------ log truncation
@@ -211,12 +212,12 @@ STUB_SCRIPT = textwrap.dedent("""
     import sys, torch
     torch.set_num_threads(1)
     from hydra import compose, initialize_config_dir
-    import exoplore.config
+    from exoplore.config import train_config
     from exoplore.learn.run import run
     from tests.envs_stub import make_stub_env
     with initialize_config_dir(config_dir=sys.argv[1], version_base="1.3"):
         cfg = compose("train", overrides=sys.argv[3:])
-    run(cfg, sys.argv[2], make_stub_env, progress=False)
+    run(train_config(cfg), sys.argv[2], make_stub_env, progress=False)
 """)
 
 

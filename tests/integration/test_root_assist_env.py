@@ -58,6 +58,7 @@ def test_evaluation_envs_never_carry_the_assist(compose):
 
 
 def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
+    from exoplore.config import train_config
     from exoplore.learn.trainer import Trainer
     from exoplore.learn.training_env import make_training_env
 
@@ -74,12 +75,12 @@ def test_trainer_logs_decays_and_checkpoints_the_assist(compose, tmp_path):
         ]
     )
     env = make_training_env(cfg)
-    trainer = Trainer(cfg, env, tmp_path, progress=False)
+    trainer = Trainer(train_config(cfg), env, tmp_path, progress=False)
     m1 = trainer.step()
     m2 = trainer.step()
     assert m1["assist/level"] == 0.5 and m1["assist/decayed"] == 1.0 and m2["assist/level"] == 0.25
     trainer.save()
     trainer.close()
-    resumed = Trainer(cfg, env, tmp_path, progress=False)
+    resumed = Trainer(train_config(cfg), env, tmp_path, progress=False)
     assert resumed.root_assist.level == 0.25 and resumed.root_assist.last_decay == 2
     resumed.close()

@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from exoplore.config import train_config
 from exoplore.learn.checkpoint import list_checkpoints, read_checkpoint
 from exoplore.learn.trainer import Trainer
 from exoplore.learn.training_env import make_training_env
@@ -83,7 +84,7 @@ def test_uniform_sampler_is_fed_but_not_logged_and_no_sampler_is_fine(compose, t
     trainer.close()
     assert trainer.severity_sampler.bin_seen.any()
     assert not any(k.startswith("pathology/") for k in metrics)
-    trainer = Trainer(cfg, make_stub_env(cfg), tmp_path / "healthy", progress=False)
+    trainer = Trainer(train_config(cfg), make_stub_env(cfg), tmp_path / "healthy", progress=False)
     assert trainer.severity_sampler is None
     metrics = trainer.step()
     assert not any(k.startswith("pathology/") for k in metrics)
@@ -130,7 +131,7 @@ def test_one_iteration_on_the_real_gait_env_with_crouch(compose, tmp_path):
     cfg = compose(
         ["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1", "pathology=crouch"]
     )
-    trainer = Trainer(cfg, make_training_env(cfg), tmp_path, progress=False)
+    trainer = Trainer(train_config(cfg), make_training_env(cfg), tmp_path, progress=False)
     sampler = trainer.severity_sampler
     assert sampler is trainer.base_env.sim.params.severity_sampler and sampler.mode == "adaptive"
     assert not sampler.bin_seen.any()

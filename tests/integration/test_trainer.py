@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import signal
@@ -17,7 +18,7 @@ import torch
 import yaml
 from tensordict import TensorDict
 
-from exoplore.config import ConfigError
+from exoplore.config import ConfigError, train_config
 from exoplore.learn.checkpoint import list_checkpoints
 from exoplore.learn.export import load_generator
 from exoplore.learn.run import run
@@ -41,6 +42,7 @@ def changed(before, module):
 
 
 def make_trainer(cfg, run_dir, **env_kw):
+    cfg = train_config(cfg)
     return Trainer(cfg, make_stub_env(cfg, **env_kw), run_dir, progress=False)
 
 
@@ -289,7 +291,7 @@ def test_export_then_load_gives_the_actor_mean_and_the_mcn(compose, tmp_path):
 
 
 def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
-    cfg = compose([o for o in TINY if o != "logger=none"] + ["iterations=2", "logger=csv"])
+    cfg = train_config(compose([o for o in TINY if o != "logger=none"] + ["iterations=2", "logger=csv"]))
     result = run(cfg, tmp_path, make_stub_env, progress=False)
     assert result.generator == tmp_path / "generator.pt" and result.generator.is_file()
     scalars = tmp_path / "logs" / "scalars"
@@ -309,7 +311,7 @@ def test_run_writes_metrics_checkpoints_and_the_export(compose, tmp_path):
         assert (scalars / f"{name}.csv").is_file(), name
     assert [s for s, _ in list_checkpoints(tmp_path / "checkpoints")] == [1, 2]
     # a second run in the same dir continues from its checkpoints (here: already done, nothing logged)
-    again = run(cfg.copy(), tmp_path, make_stub_env, progress=False)
+    again = run(copy.deepcopy(cfg), tmp_path, make_stub_env, progress=False)
     assert load_generator(again.generator).meta["iteration"] == 2 and again.metrics == {}
     assert len((scalars / "train" / "reward.csv").read_text().split()) == 2
 
@@ -337,7 +339,7 @@ def test_smoke_preset_trains_end_to_end_quickly(compose, tmp_path):
     cfg = compose(["experiment=smoke", "logger=none", "iterations=3", "checkpoint_every=1"])
     assert (cfg.env.num_envs, cfg.ppo.frames_per_batch, cfg.ppo.hidden) == (4, 256, [64, 64])
     start = time.perf_counter()
-    run(cfg, tmp_path, make_stub_env, progress=False)
+    run(train_config(cfg), tmp_path, make_stub_env, progress=False)
     assert time.perf_counter() - start < 30
     assert [s for s, _ in list_checkpoints(tmp_path / "checkpoints")] == [1, 2, 3]
 
@@ -346,12 +348,12 @@ KILL_SCRIPT = textwrap.dedent("""
     import sys, torch
     torch.set_num_threads(1)
     from hydra import compose, initialize_config_dir
-    import exoplore.config
+    from exoplore.config import train_config
     from exoplore.learn.run import run
     from tests.envs_stub import make_stub_env
     with initialize_config_dir(config_dir=sys.argv[1], version_base="1.3"):
         cfg = compose("train", overrides=sys.argv[3:])
-    run(cfg, sys.argv[2], make_stub_env, progress=False)
+    run(train_config(cfg), sys.argv[2], make_stub_env, progress=False)
 """)
 
 
@@ -410,7 +412,7 @@ def test_sigterm_stops_after_the_iteration_with_a_checkpoint_and_the_export(comp
 
 def test_one_iteration_on_the_real_gait_env(compose, tmp_path):
     """The trainer against the real env's key contract (smoke sizes, one iteration)."""
-    cfg = compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1"])
+    cfg = train_config(compose(["experiment=smoke", "logger=none", "iterations=1", "env.physics_threads=1"]))
     trainer = Trainer(cfg, make_training_env(cfg), tmp_path, progress=False)
     mcn0 = params(trainer.mcn)
     metrics = trainer.step()

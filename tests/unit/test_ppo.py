@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs import ExplorationType
 
-from exoplore.config import PPOConfig
+from exoplore.config import ConfigError, EnvConfig, PPOConfig
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
 from exoplore.learn.episodes import EpisodeTracker
 from exoplore.learn.posenet import OBS_CLIP, ObservationNormalizer, action_log_std, make_posenet
@@ -215,13 +214,11 @@ def test_ppo_state_roundtrip_keeps_kl_coef_and_optimizer():
 
 
 def test_gait_spread_schedule_values():
-    s = GaitSpreadSchedule()  # impl: 500 -> 2000
+    s = GaitSpreadSchedule(*EnvConfig().gait_spread_iters)  # impl: 500 -> 2000
     assert [s(i) for i in (0, 500, 1250, 2000, 5000)] == [0.0, 0.0, 0.5, 1.0, 1.0]
     assert GaitSpreadSchedule(3, 3)(3) == 1.0
-    with pytest.raises(ValueError, match=r"\(10, 5\) are not allowed"):
-        GaitSpreadSchedule(10, 5)
-    cfg = OmegaConf.create({"env": {"gait_spread_iters": [10, 30]}})
-    assert GaitSpreadSchedule.from_config(cfg)(20) == 0.5
+    with pytest.raises(ConfigError, match=r"env.gait_spread_iters=\[10, 5\] is not allowed"):
+        EnvConfig(gait_spread_iters=[10, 5])
 
 
 def test_curriculum_sets_reward_weights_and_spread_on_the_env():
@@ -231,7 +228,8 @@ def test_curriculum_sets_reward_weights_and_spread_on_the_env():
     assert env.reward_composer.iteration == 2 and env.spread == 0.5
     assert out["curriculum/weight/effort"] == pytest.approx(0.05)  # ramp 0 -> 0.1 over 0-4
     assert out["curriculum/weight/track"] == 1.0 and out["curriculum/spread"] == 0.5
-    assert Curriculum(object()).apply(3) == {}  # an env without the hooks is left alone
+    # an env without the hooks is left alone
+    assert Curriculum(object(), GaitSpreadSchedule(0, 4)).apply(3) == {}
 
 
 # ------------------------------------------------------------------------- episodes
