@@ -46,6 +46,8 @@ class ClipKLPPOLoss(ClipPPOLoss):
 
     ``kl_coef`` (beta) is a buffer (saved in ``state_dict``); :meth:`adapt_kl_coef` applies the
     per-iteration rule. The old policy's Gaussian comes from the batch's "loc"/"scale".
+    ``kl_coef >= 0`` and ``kl_target > 0`` are the ``ppo`` group's ranges
+    (:class:`exoplore.config.PPOConfig`).
     """
 
     def __init__(
@@ -58,10 +60,6 @@ class ClipKLPPOLoss(ClipPPOLoss):
         **kwargs: Any,
     ) -> None:
         super().__init__(actor_network, critic_network, **kwargs)
-        if not kl_coef >= 0:
-            raise ValueError(f"kl_coef={kl_coef} is not allowed; allowed: >= 0")
-        if not kl_target > 0:
-            raise ValueError(f"kl_target={kl_target} is not allowed; allowed: > 0")
         self.register_buffer("kl_coef", torch.tensor(float(kl_coef)))
         self.kl_target = float(kl_target)
 
@@ -106,9 +104,10 @@ def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
 class PPO:
     """Loss, advantage estimator and optimiser of PoseNet; :meth:`update` trains on one batch.
 
-    ``cfg`` is the ``ppo`` group (lr, epochs, minibatch_size, gamma, lmbda, clip_epsilon, kl_coef,
-    kl_target, max_grad_norm). ``generator`` (optional) drives the minibatch shuffling; by
-    default the global torch RNG, which checkpoints capture.
+    ``cfg`` is the ``ppo`` group (:class:`exoplore.config.PPOConfig`: lr, epochs, minibatch_size,
+    gamma, lmbda, clip_epsilon, kl_coef, kl_target, max_grad_norm, the lr schedule).
+    ``generator`` (optional) drives the minibatch shuffling; by default the global torch RNG,
+    which checkpoints capture.
     """
 
     def __init__(
@@ -144,8 +143,8 @@ class PPO:
         """Learning rate for PPO iteration ``iteration``: ``lr`` decaying linearly to ``lr_final``
         over ``lr_decay_iters`` iterations (impl: 5e-5 -> 2e-5); constant when ``lr_final`` is
         None. Returns the rate set."""
-        final = getattr(self.cfg, "lr_final", None)
-        frac = 0.0 if final is None else min(1.0, iteration / max(int(self.cfg.lr_decay_iters), 1))
+        final = self.cfg.lr_final
+        frac = 0.0 if final is None else min(1.0, iteration / self.cfg.lr_decay_iters)
         lr = self.cfg.lr if final is None else self.cfg.lr + frac * (final - self.cfg.lr)
         for group in self.optimizer.param_groups:
             group["lr"] = lr

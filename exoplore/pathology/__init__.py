@@ -17,12 +17,19 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from exoplore.config import GROUP_VALIDATORS, ConfigError
+from exoplore.config import GROUP_VALIDATORS, ConfigError, check
 from exoplore.pathology.presets import PATHOLOGIES, Pathology
 from exoplore.pathology.sampler import MODES, SeveritySampler
 from exoplore.registry import build, check_options, resolve_factory
 
 SAMPLER_KEYS = ("severity", "sampling", "bins", "temperature", "uniform_mix", "ema")
+# the adaptive sampler's options: (allowed?, what is allowed)
+SAMPLER_RANGES = {
+    "bins": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 1, "an integer >= 1"),
+    "temperature": (lambda v: v > 0, "> 0"),
+    "uniform_mix": (lambda v: 0.0 <= v <= 1.0, "[0, 1]"),
+    "ema": (lambda v: 0.0 < v <= 1.0, "(0, 1]"),
+}
 
 
 @dataclass
@@ -72,6 +79,10 @@ def make_pathology(cfg: Mapping[str, Any] | str, seed: int = 0) -> PathologySetu
                 f"got the single value {severity!r}; allowed: {', '.join(MODES)}"
             )
         low = high = value = float(severity)
+    check(mode in MODES, "pathology.sampling", mode, ", ".join(MODES))
+    for key, option in sampler_cfg.items():
+        ok, allowed = SAMPLER_RANGES[key]
+        check(ok(option), f"pathology.{key}", option, allowed)
     sampler = SeveritySampler(low, high, mode=mode, value=value, seed=seed, **sampler_cfg)
     return PathologySetup(preset, sampler)
 

@@ -11,16 +11,17 @@ so bins where the policy falls early (short episodes) are drawn more often, the 
 floor keeps every bin alive, and a bin with no data yet counts as average. The severity is
 uniform inside its bin. All randomness comes from one seeded ``torch.Generator``, saved in
 ``state_dict`` with the bin statistics so a resumed run draws the same sequence.
+
+The settings are checked where the config is: the severity sampler's by the ``pathology``
+group (:func:`exoplore.pathology.make_pathology`), the start-phase sampler's by
+:class:`exoplore.config.Phase0SamplerConfig`.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import torch
-
-from exoplore.config import ConfigError
 
 MODES = ("fixed", "uniform", "adaptive")
 
@@ -37,23 +38,7 @@ class SeveritySampler:
         uniform_mix: float = 0.1,
         ema: float = 0.1,
         seed: int = 0,
-        key: str = "pathology",
     ) -> None:
-        # key: the config node named in error messages
-        if mode not in MODES:
-            raise ConfigError(f"{key}.sampling={mode!r} is not allowed; allowed: {', '.join(MODES)}")
-        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ConfigError(f"{key} range [{low}, {high}] is not allowed; allowed: low <= high")
-        if mode == "fixed" and (value is None or not low <= value <= high):
-            raise ConfigError(f"{key} fixed value {value!r} is not allowed; allowed: in [{low}, {high}]")
-        if not (isinstance(bins, int) and bins >= 1):
-            raise ConfigError(f"{key}.bins={bins!r} is not allowed; allowed: an integer >= 1")
-        if not temperature > 0:
-            raise ConfigError(f"{key}.temperature={temperature!r} is not allowed; allowed: > 0")
-        if not 0.0 <= uniform_mix <= 1.0:
-            raise ConfigError(f"{key}.uniform_mix={uniform_mix!r} is not allowed; allowed: [0, 1]")
-        if not 0.0 < ema <= 1.0:
-            raise ConfigError(f"{key}.ema={ema!r} is not allowed; allowed: (0, 1]")
         self.low, self.high, self.mode, self.value = float(low), float(high), mode, value
         self.bins, self.temperature, self.uniform_mix, self.ema = bins, float(temperature), uniform_mix, ema
         self.edges = torch.linspace(self.low, self.high, bins + 1, dtype=torch.float64)
