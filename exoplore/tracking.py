@@ -36,7 +36,7 @@ WANDB_ID_FILE = "exoplore_run_id"  # under <run dir>/wandb/: one wandb run id pe
 class Tracker:
     def __init__(
         self,
-        logger_cfg: DictConfig | Mapping[str, Any],
+        logger_cfg: Any,  # the logger group: a LoggerConfig, a DictConfig or a mapping
         run_dir: str | Path,
         config: DictConfig | Mapping[str, Any] | None = None,
         run_name: str = "run",

@@ -24,6 +24,8 @@ from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
 from torchrl.modules import MLP, IndependentNormal, ProbabilisticActor, RunningValueNorm, ValueOperator
 
+from exoplore.config import PPOConfig
+
 OBS_CLIP = 10.0  # normalised observations are clipped to +-10 std (as RLlib's MeanStdFilter)
 LAST_LAYER_GAIN = 0.01  # a near-zero initial residual: the first policy walks the reference pose
 
@@ -128,11 +130,14 @@ def make_mlp(in_features: int, out_features: int, hidden: Sequence[int], last_ga
 
 
 def make_posenet(
-    obs_dim: int, action_spec: Any, cfg: Any, upper_body_mask: torch.Tensor | Sequence[bool] | None = None
+    obs_dim: int,
+    action_spec: Any,
+    cfg: PPOConfig,
+    upper_body_mask: torch.Tensor | Sequence[bool] | None = None,
 ) -> PoseNet:
     """Actor and critic for ``obs_dim`` observations and the env's (unbounded) ``action_spec``.
 
-    ``cfg`` is the ``ppo`` group (:class:`exoplore.config.PPOConfig` or a DictConfig): ``hidden``,
+    ``cfg`` is the ``ppo`` group (:class:`exoplore.config.PPOConfig`): ``hidden``,
     ``log_std``, ``log_std_upper_body``. ``upper_body_mask`` is the env's
     ``upper_body_action_mask`` (bool ``[act_dim]``) or None for one std on every dim.
     """

@@ -33,6 +33,8 @@ from torchrl.modules import ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
+from exoplore.config import PPOConfig
+
 # RLlib's adaptive-KL rule (applied once per iteration).
 KL_HIGH, KL_LOW = 2.0, 0.5  # thresholds as multiples of kl_target
 KL_INCREASE, KL_DECREASE = 1.5, 0.5
@@ -114,7 +116,7 @@ class PPO:
         self,
         actor: ProbabilisticActor,
         critic: ValueOperator,
-        cfg: Any,
+        cfg: PPOConfig,
         generator: torch.Generator | None = None,
     ) -> None:
         self.cfg = cfg
@@ -210,7 +212,7 @@ class PPO:
 
 
 def make_ppo(
-    actor: ProbabilisticActor, critic: ValueOperator, cfg: Any, generator: torch.Generator | None = None
+    actor: ProbabilisticActor, critic: ValueOperator, cfg: PPOConfig, generator: torch.Generator | None = None
 ) -> PPO:
     """The PPO learner with the hyperparameters of the ``ppo`` group ``cfg``."""
     return PPO(actor, critic, cfg, generator=generator)
