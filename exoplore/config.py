@@ -458,8 +458,6 @@ class TrainConfig:
         check(self.torch_threads >= 1, "torch_threads", self.torch_threads, ">= 1")
         n, workers = self.env.num_envs, self.collector.workers
         check(n % workers == 0, "collector.workers", workers, f"a divisor of env.num_envs={n}")
-        fpb = self.ppo.frames_per_batch
-        check(fpb % n == 0, "ppo.frames_per_batch", fpb, f"a multiple of env.num_envs={n}")
 
 
 def register_schemas() -> None:
@@ -515,6 +513,14 @@ def require_train_config(cfg: Any, who: str) -> TrainConfig:
             "exoplore.config.train_config(cfg) converts a composed config"
         )
     return cfg
+
+
+def check_batch(cfg: TrainConfig) -> None:
+    """A training's PPO batch is whole control steps of every sim. Checked by training alone
+    (``train.py`` before any work, the Trainer for library callers): the apps that roll a
+    generator out set ``env.num_envs`` to their number of rollouts and collect no batch."""
+    fpb, n = cfg.ppo.frames_per_batch, cfg.env.num_envs
+    check(fpb % n == 0, "ppo.frames_per_batch", fpb, f"a multiple of env.num_envs={n}")
 
 
 def validate(cfg: DictConfig) -> TrainConfig:

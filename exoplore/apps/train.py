@@ -15,7 +15,7 @@ from omegaconf import DictConfig
 from exoplore.apps.cli import run_checked
 from exoplore.apps.common import prepare, run_dir
 from exoplore.apps.runlock import run_dir_lock
-from exoplore.config import ConfigError, TrainConfig, config_yaml
+from exoplore.config import ConfigError, TrainConfig, check_batch, config_yaml
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +65,7 @@ def validate_train(cfg: DictConfig) -> TrainConfig:
     """Everything ``train.py`` checks before any work (also run by :func:`exoplore.apps.cli.launch`);
     returns the typed config, the one conversion of the composed config the library takes."""
     typed = prepare(cfg)
+    check_batch(typed)
     check_resume(typed)
     check_init_from(typed)
     return typed

@@ -34,7 +34,14 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase, TransformedEnv
 from tqdm.auto import tqdm
 
-from exoplore.config import ConfigError, TrainConfig, config_yaml, require_train_config, resolve_threads
+from exoplore.config import (
+    ConfigError,
+    TrainConfig,
+    check_batch,
+    config_yaml,
+    require_train_config,
+    resolve_threads,
+)
 from exoplore.learn.checkpoint import capture_rng_state, restore_rng_state, save_checkpoint
 from exoplore.learn.collectors import make_collector
 from exoplore.learn.curriculum import Curriculum, GaitSpreadSchedule
@@ -89,6 +96,7 @@ class Trainer:
         env_factory: Callable[[TrainConfig], EnvBase] | None = None,
     ) -> None:
         self.cfg = require_train_config(cfg, "Trainer")
+        check_batch(self.cfg)
         self.base_env = env.base_env if isinstance(env, TransformedEnv) else env
         self.env = env = with_episode_stats(env)
         self.run_dir = Path(run_dir)

@@ -8,6 +8,7 @@ earlier stage's ``hydra.sweep.subdir`` resolves to.
 
 from __future__ import annotations
 
+import copy
 import shlex
 import subprocess
 from pathlib import Path
@@ -17,7 +18,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from omegaconf import OmegaConf
+from omegaconf import OmegaConf, open_dict
 
 import exoplore.apps.optimize  # noqa: F401  (optimize_schema)
 import exoplore.apps.pws  # noqa: F401  (pws_schema)
@@ -77,8 +78,11 @@ def compose_job(app: str, overrides: list[str]):
 
 
 def validate_job(app: str, cfg) -> None:
-    """The app's own start-up validation (what it runs before any work)."""
-    job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+    """The app's own start-up validation (what it runs before any work), on the config the app
+    gets: the composed one without its ``hydra`` node, still of the schema's type."""
+    job = copy.deepcopy(cfg)
+    with open_dict(job):
+        del job["hydra"]
     if app == "train.py":
         from exoplore.apps.common import prepare
 
