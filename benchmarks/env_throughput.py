@@ -3,7 +3,8 @@
 Raw: ``BatchBackend.step`` of the same model and N with zero controls (N sims, 2 threads).
 Env: ``GaitEnv.step`` with zero residual actions and the (untrained) MCN in the loop; fallen
 sims are auto-reset as in training. ratio = env substeps/s / raw steps/s (target >= 0.5).
-Run: ``python benchmarks/env_throughput.py [--n 64] [--steps 30]``; the last line is JSON.
+Run: ``python benchmarks/env_throughput.py [--n 64] [--steps 30] [--set env.mirror_mcn=false]``; the
+last line is JSON.
 Before it, a per-component breakdown (ms per physics substep, all N sims) from a separate run of
 ``--breakdown-steps`` control steps with timers wrapped around the env's parts.
 Cores may be shared: numbers are noisy, run it on an idle machine for figures to quote.
@@ -24,14 +25,17 @@ from exoplore.learn.training_env import make_training_env
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
 
-def config(threads: int):
-    """The real conf/train.yaml composed by Hydra (exo on, healthy), ``threads`` physics threads."""
+def config(threads: int, overrides: list[str] = ()):
+    """The real conf/train.yaml composed by Hydra (exo on, healthy), ``threads`` physics threads,
+    then ``overrides`` (Hydra syntax, e.g. ``env.mirror_mcn=false``)."""
     from hydra import compose, initialize_config_dir
 
     import exoplore.config  # noqa: F401  (the schema in Hydra's ConfigStore)
 
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose("train", ["exo=gems", "pathology=healthy", f"env.physics_threads={threads}"])
+        return compose(
+            "train", ["exo=gems", "pathology=healthy", f"env.physics_threads={threads}", *overrides]
+        )
 
 
 def breakdown(env, td, action, steps: int) -> list[tuple[str, float, float]]:
@@ -105,9 +109,12 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=30, help="control steps timed")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--breakdown-steps", type=int, default=10, help="control steps of the breakdown run")
+    parser.add_argument(
+        "--set", nargs="*", default=[], metavar="KEY=VALUE", help="Hydra overrides, e.g. env.mirror_mcn=false"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
-    env = make_training_env(config(args.threads), num_envs=args.n)
+    env = make_training_env(config(args.threads, args.set), num_envs=args.n)
     sim, backend = env.sim, env.sim.backend
     substeps = sim.substeps
 
@@ -143,6 +150,7 @@ def main() -> None:
                 "raw_steps_per_s": round(raw, 1),
                 "env_control_steps_per_s": round(control, 1),
                 "ratio": round(ratio, 3),
+                "set": args.set,
             }
         )
     )
