@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
+from walker_acceptance import walker_config  # benchmarks/: the walker alone, as there
 
 from exoplore.envs.mirror import joint_mirror
 from exoplore.learn.export import load_generator
@@ -179,10 +179,7 @@ def main() -> dict:
     args = parser.parse_args()
     torch.set_num_threads(1)
     gen = load_generator(args.generator)
-    cfg = OmegaConf.create(gen.meta["config"])
-    cfg.exo.enabled = False
-    cfg.pathology = "healthy"
-    cfg.env.physics_threads = 1
+    cfg = walker_config(gen)
     data = record(gen, cfg, args.stride, args.cadence, args.seconds)
     summary, cycles = summarise(data, args.skip)
     name = os.path.relpath(args.generator.resolve(), REPO)

@@ -32,6 +32,15 @@ PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
 GRID = [(s, c) for s in (0.8, 1.0, 1.2) for c in (0.85, 1.0, 1.15)]
 
 
+def walker_config(gen):
+    """The generator's stored config with the exo off, healthy, one physics thread: the walker alone."""
+    cfg = OmegaConf.create(gen.meta["config"])
+    cfg.exo.enabled = False
+    cfg.pathology = "healthy"
+    cfg.env.physics_threads = 1
+    return cfg
+
+
 def main() -> dict:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -48,10 +57,7 @@ def main() -> dict:
     args = parser.parse_args()
     torch.set_num_threads(1)
     gen = load_generator(args.generator)
-    cfg = OmegaConf.create(gen.meta["config"])
-    cfg.exo.enabled = False
-    cfg.pathology = "healthy"
-    cfg.env.physics_threads = 1
+    cfg = walker_config(gen)
     cases = [("phase", 1.0, 1.0, p) for p in args.phases] + [("grid", s, c, 0.0) for s, c in GRID]
     n = len(cases)
     env = build_eval_env(gen, cfg, batch=n, horizon_s=args.seconds + 1.0, seed=0)
