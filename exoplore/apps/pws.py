@@ -14,6 +14,7 @@ The simulation groups: exoplore/apps/generator.py.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -84,10 +85,20 @@ class PWSAppConfig(GeneratorSimConfig):
     speed_from: str = "commanded"  # commanded (L, f of the grid, paper) | measured (from the cycles)
     v_real: float = PWS_HUMAN
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
+    # start phases per grid point, e.g. [0, 0.25, 0.5, 0.75]: each point is rolled out from each,
+    # its CoT is the mean over the valid ones (a point needs half of them valid); single rollouts
+    # move by ~0.5% from trajectory chaos, which can decide a flat curve's argmin. []: rollout.phase0
+    phases: list[float] = field(default_factory=list)
     figures: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        check(
+            all(0.0 <= p < 1.0 for p in self.phases),
+            "phases",
+            self.phases,
+            "start phases in [0, 1), or [] for rollout.phase0 alone",
+        )
         check(
             (self.generator is None) != (self.select is None),
             "generator/select",
@@ -172,19 +183,44 @@ class PWSFailed(RuntimeError):
     """No grid point gave a valid rollout, so there is no PWS."""
 
 
-def grid_gait(cfg: DictConfig, result: RolloutResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(L, f, CoT) of every grid point: the commanded or the measured gait (``speed_from``); a
-    failed point has CoT NaN and (L, f) = 1, which the CoT ignores."""
+def grid_gait(cfg: DictConfig, runs: list[RolloutResult]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(L, f, CoT) of every grid point over the runs of its start phases: the commanded or the
+    measured gait (``speed_from``, measured: the mean over the valid runs) and the mean CoT of the
+    valid runs; a point with fewer than half of its runs valid has CoT NaN and (L, f) = 1, which
+    the CoT ignores."""
     from exoplore.rollout.runner import commanded_gait
 
-    if cfg.speed_from == "measured":
-        L = np.array([m.step_length if m.valid else np.nan for m in result.measures])
-        f = np.array([m.cadence_hz if m.valid else np.nan for m in result.measures])
-    else:
-        L, f = commanded_gait(result.samples)
-    cot = np.array([m.cot_per_kg if m.valid else np.nan for m in result.measures])
+    def per_run(attr: str) -> np.ndarray:
+        return np.array([[getattr(m, attr) if m.valid else np.nan for m in r.measures] for r in runs])
+
+    cot_runs = per_run("cot_per_kg")
+    n_valid = np.isfinite(cot_runs).sum(axis=0)
+    enough = 2 * n_valid >= len(runs)
+    with np.errstate(invalid="ignore"):  # a point with no valid run: NaN, dropped below
+        cot = np.where(enough, np.nanmean(np.where(n_valid > 0, cot_runs, 0.0), axis=0), np.nan)
+        if cfg.speed_from == "measured":
+            L, f = (
+                np.nanmean(np.where(n_valid > 0, per_run(a), 1.0), axis=0)
+                for a in ("step_length", "cadence_hz")
+            )
+        else:
+            L, f = commanded_gait(runs[0].samples)
     L, f = np.where(np.isfinite(cot), L, 1.0), np.where(np.isfinite(cot), f, 1.0)
     return L, f, cot
+
+
+def _pooled(runs: list[RolloutResult]) -> RolloutResult:
+    """The runs of every start phase as one result (for the tables and the speed figure)."""
+    from exoplore.rollout.runner import RolloutResult
+
+    if len(runs) == 1:
+        return runs[0]
+    samples = {k: np.concatenate([r.samples[k] for r in runs]) for k in runs[0].samples}
+    trajectories = [t for r in runs for t in r.trajectories]
+    measures = [m for r in runs for m in r.measures]
+    return RolloutResult(
+        samples=samples, trajectories=trajectories, measures=measures, options=runs[0].options
+    )
 
 
 def eval_generator_pws(
@@ -207,14 +243,27 @@ def eval_generator_pws(
     out.mkdir(parents=True, exist_ok=True)
     generator = load_checked_generator(generator_path)
     sim = simulation_config(cfg, generator)
-    result = (rollout_fn or rollout)(
-        generator, sim, pws_samples(cfg), options=RolloutOptions.from_config(cfg.rollout), progress=progress
-    )
+    options = RolloutOptions.from_config(cfg.rollout)
+    phases = [float(p) for p in cfg.phases] or [options.phase0]
+    run_phase = rollout_fn or rollout
+    runs = [
+        run_phase(
+            generator,
+            sim,
+            pws_samples(cfg),
+            options=dataclasses.replace(options, phase0=p),
+            progress=progress,
+        )
+        for p in phases
+    ]
+    result = _pooled(runs)
     mee = OmegaConf.to_container(sim.get("mee"), resolve=True)
     unit = cot_unit(mee["name"])
-    rows = measures_rows(result, unit)
+    rows = [
+        {**row, "phase0": p} for p, run in zip(phases, runs, strict=True) for row in measures_rows(run, unit)
+    ]
     write_rows(out / "pws_points.csv", rows)
-    L, f, cot = grid_gait(cfg, result)
+    L, f, cot = grid_gait(cfg, runs)
     counts = summarize(result.measures)
     if not np.isfinite(cot).any():
         raise PWSFailed(
@@ -230,6 +279,7 @@ def eval_generator_pws(
         "delay": float(cfg.delay),
         "counts": counts,
         "rollout": OmegaConf.to_container(cfg.rollout),
+        "phases": phases,
         "mee": mee,
         "warnings": list(warnings or []),
     }

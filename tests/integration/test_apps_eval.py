@@ -149,6 +149,45 @@ def test_pws_writes_json_at_the_grid_argmin(generator_path, tmp_path):
     assert (tmp_path / "pws_curve.png").stat().st_size > 0 and (tmp_path / "pws_curve.csv").is_file()
 
 
+def test_pws_phases_average_each_grid_point_over_its_start_phases(generator_path, tmp_path):
+    """Two start phases whose CoT offsets cancel: the mean is the bowl's, so the argmin is the
+    bowl's minimum although each phase alone would pick another point; a point valid in only one
+    of two phases still counts (half), one valid in none is dropped."""
+    bowl = _bowl_rollout(1.2)
+    speeds = np.array([0.8, 1.0, 1.2]) * 0.67 * 2 / 1.1  # stride ratios at cadence 1.0
+    offset = {0.0: np.array([0.0, 0.3, -0.3]), 0.5: np.array([0.0, -0.3, 0.3])}  # J/kg/m per point
+    seen = []
+
+    def fake(generator, cfg, samples, options=None, progress=True, **kw):
+        result = bowl(generator, cfg, samples, options, progress, **kw)
+        seen.append(options.phase0)
+        for m, extra in zip(result.measures, offset[options.phase0], strict=True):
+            m.cot_per_kg += extra
+        if options.phase0 == 0.5:  # the slowest point falls from this phase
+            result.measures[0].valid = False
+        return result
+
+    cfg = _compose_pws(
+        [
+            f"generator={generator_path}",
+            "grid.stride_ratio=[0.8,1.0,1.2]",
+            "grid.cadence_ratio=[1.0]",
+            "phases=[0,0.5]",
+        ]
+    )
+    out = run_pws(cfg, tmp_path, rollout_fn=fake, progress=False)
+    assert seen == [0.0, 0.5]
+    bowl_cot = 3.3 + 4 * (speeds - 1.2) ** 2
+    assert out["pws"] == pytest.approx(speeds[np.argmin(bowl_cot)])  # 1.22 m/s; phase 0 alone: 1.46
+    doc = read_pws_json(tmp_path / "pws.json")
+    assert doc["cot_min"] == pytest.approx(bowl_cot.min(), rel=1e-6)
+    rows = list(csv.DictReader((tmp_path / "pws_points.csv").open()))
+    assert [float(r["phase0"]) for r in rows] == [0.0] * 3 + [0.5] * 3
+    # the slow point keeps its phase-0 CoT (one valid run of two); its CoT is the bowl's there
+    assert sorted(pt["cot"] for pt in doc["points"]) == pytest.approx(sorted(bowl_cot), rel=1e-6)
+    assert doc["meta"]["phases"] == [0.0, 0.5]
+
+
 def test_select_mode_evaluates_missing_jobs_then_picks_alpha_beta(generator_path, tmp_path):
     root = tmp_path / "multirun"
     jobs = {"0_a": (1.5, 1.0, 1.22), "1_b": (2.0, 1.0, 0.95), "2_c": (1.0, 1.0, None)}
