@@ -18,6 +18,12 @@
 #                               outputs/experiments): DIR/<experiment>/<stage>
 #   --stages a,b                run only these stages (default: all, in order)
 #   --dry-run                   print the exact commands, one per line, and run nothing
+#   --finetune CKPT --iterations N [--set 'k=v ...']
+#                               (mee_search, hei_ablation) the workstation form of the training
+#                               stage: every job starts from one checkpoint (init_from; its
+#                               schedules continue that clock) and trains N iterations; --set
+#                               carries the source's own simulation settings, since a fine-tune
+#                               composes its config from the command line
 #   -h, --help
 #
 # A stage whose sweep has a failed job is reported and the script goes on with the next stage
@@ -38,6 +44,9 @@ STAGES=""
 FAILED_STAGES=()
 ONE_JOB=0
 PYTHON="${PYTHON:-python}"
+FINETUNE_OK=0 # a script whose training stage has the fine-tune form sets 1 before parse_args
+FINETUNE="" ITERATIONS="" SET_ARG=""
+FINETUNE_OVERRIDES=()
 
 usage() {
     # The script's own header comment, then the common flags above.
@@ -64,6 +73,9 @@ parse_args() {
             --quick) QUICK=1; shift ;;
             --wandb) WANDB=1; shift ;;
             --dry-run) DRY_RUN=1; shift ;;
+            --finetune) FINETUNE="${2:?--finetune needs a checkpoint (file, folder or run dir)}"; shift 2 ;;
+            --iterations) ITERATIONS="${2:?--iterations needs a number}"; shift 2 ;;
+            --set) SET_ARG="${2?--set needs the overrides in one argument}"; shift 2 ;;
             -h | --help) usage; exit 0 ;;
             *) die "unknown option '$1' (see --help)" ;;
         esac
@@ -75,6 +87,15 @@ parse_args() {
     [[ "$N_JOBS" =~ ^[1-9][0-9]*$ ]] || die "--jobs '$N_JOBS' is not allowed; need an integer >= 1"
     [[ "$CPUS" =~ ^[1-9][0-9]*$ ]] || die "--cpus '$CPUS' is not allowed; need an integer >= 1"
     [[ -z "$SEEDS" || "$SEEDS" =~ ^[0-9]+(,[0-9]+)*$ ]] || die "--seeds '$SEEDS' is not allowed; need e.g. 0,1,2"
+    if [[ -n "$FINETUNE$ITERATIONS$SET_ARG" ]]; then
+        ((FINETUNE_OK)) || die "--finetune/--iterations/--set are not options of $(basename "$0")"
+        [[ -n "$FINETUNE" ]] || die "--iterations and --set go with --finetune CKPT"
+        [[ "$ITERATIONS" =~ ^[1-9][0-9]*$ ]] || die "--finetune needs --iterations N (an integer >= 1)"
+        [[ -e "$FINETUNE" ]] || die "--finetune '$FINETUNE' does not exist; need a checkpoint file, folder or run dir"
+        local set_overrides
+        read -r -a set_overrides <<<"$SET_ARG"
+        FINETUNE_OVERRIDES=("init_from=$(realpath "$FINETUNE")" "iterations=$ITERATIONS" "${set_overrides[@]}")
+    fi
 }
 
 # Fixed, predictable directory of a stage, so later stages (and --dry-run) can name it.

@@ -11,16 +11,26 @@
 #   launchers/hei_ablation.sh [--quick] [--cluster slurm] [--wandb] [--dry-run]
 #   HEI_GENERATORS=models/healthy_gems/generator.pt,models/ablation_assist/generator.pt,... \
 #     launchers/hei_ablation.sh --stages rollout,report   (the rollouts of given generators)
+# Workstation form (a departure: fine-tunes instead of trainings from scratch): every reward's
+# generator starts from one walker's checkpoint (init_from; the reward curriculum continues that
+# clock, so its weights stay at their end values) and trains the same number of iterations, one
+# seed; the walker's own simulation settings go in --set:
+#   launchers/hei_ablation.sh --finetune CKPT --iterations 300 \
+#       --set 'assist=none mee=alpha_beta mee.alpha=3.0 env.pd_damping=tracking'
 # Stages: train -> rollout (one job per generator and start phase) -> report.
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/_exo_design.sh"
 EXPERIMENT=hei_ablation
+FINETUNE_OK=1
 parse_args "$@"
 
 REWARDS=(hei assist none)
 PHASES=0.0,0.2,0.4,0.6,0.8
-if ((QUICK)); then
+if [[ -n "$FINETUNE" ]]; then
+    EXPERIMENT=hei_finetune PRESET=workstation SEEDS="${SEEDS:-0}"
+    ROLLOUT=()
+elif ((QUICK)); then
     PRESET=quick SEEDS="${SEEDS:-0}"
     HEI_RATIOS=("${HEI_RATIOS[0]}" "${HEI_RATIOS[2]}") HEI_DELAYS=(0.05 0.25) PHASES=0.0
     ROLLOUT=(rollout.skip_cycles=2 rollout.n_cycles=3)
@@ -43,7 +53,7 @@ if [[ -n "${HEI_GENERATORS:-}" ]]; then
 fi
 
 multirun train train.py "experiment=$PRESET" exo=gems "reward=$(join "${REWARDS[@]}")" "seed=$SEEDS" \
-    'hydra.sweep.subdir=${hydra.runtime.choices.reward}_seed${seed}'
+    "${FINETUNE_OVERRIDES[@]}" 'hydra.sweep.subdir=${hydra.runtime.choices.reward}_seed${seed}'
 multirun rollout rollout.py "generator=$(join "${GENERATORS[@]}")" "$(hei_samples)" "rollout.phase0=$PHASES" \
     "env.num_envs=$(hei_n_samples)" "groups_from_app=[mee]" mee=umberger2010 figures=false video.enabled=false \
     "${ROLLOUT[@]}"

@@ -16,27 +16,21 @@
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 EXPERIMENT=mee_search
-FINETUNE="" ITERATIONS="" ALPHAS_ARG="" SET_ARG=""
+FINETUNE_OK=1 ALPHAS_ARG=""
 REST=()
 while (($#)); do
     case "$1" in
-        --finetune) FINETUNE="${2:?--finetune needs a checkpoint (file, folder or run dir)}"; shift 2 ;;
-        --iterations) ITERATIONS="${2:?--iterations needs a number}"; shift 2 ;;
         --alphas) ALPHAS_ARG="${2:?--alphas needs a list like 1.0,1.5,2.0}"; shift 2 ;;
-        --set) SET_ARG="${2?--set needs the overrides in one argument}"; shift 2 ;;
         *) REST+=("$1"); shift ;;
     esac
 done
 parse_args "${REST[@]}"
 [[ -z "$ALPHAS_ARG" || "$ALPHAS_ARG" =~ ^[0-9.]+(,[0-9.]+)*$ ]] || die "--alphas '$ALPHAS_ARG' is not allowed; need e.g. 1.0,1.5,2.0"
-read -r -a EXTRA <<<"$SET_ARG"
+EXTRA=("${FINETUNE_OVERRIDES[@]}")
 
 if [[ -n "$FINETUNE" ]]; then
-    [[ "$ITERATIONS" =~ ^[1-9][0-9]*$ ]] || die "--finetune needs --iterations N (an integer >= 1)"
-    [[ -e "$FINETUNE" ]] || die "--finetune '$FINETUNE' does not exist; need a checkpoint file, folder or run dir"
     EXPERIMENT=mee_finetune
     PRESET=workstation ALPHAS="${ALPHAS_ARG:-1.0,1.5,2.0}" BETAS=1.0 SEEDS="${SEEDS:-0}"
-    EXTRA=("init_from=$(realpath "$FINETUNE")" "iterations=$ITERATIONS" "${EXTRA[@]}")
     PWS_GRID=("grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]" "grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]")
 elif ((QUICK)); then
     PRESET=quick ALPHAS="${ALPHAS_ARG:-1.0,1.5,2.0}" BETAS=1.0 SEEDS="${SEEDS:-0}"

@@ -202,6 +202,39 @@ def test_mee_search_finetune_candidates(tmp_path):
         assert res.returncode == 2 and message in res.stderr, (bad, res.stderr)
 
 
+def test_hei_ablation_finetune_form(tmp_path):
+    """--finetune: the three rewards' generators start from one checkpoint for the same iterations,
+    and the rollout stage reads exactly those; a script without the form refuses the flags."""
+    ckpt = tmp_path / "ckpt_9.pt"
+    ckpt.touch()
+    flags = ("--finetune", str(ckpt), "--iterations", "300", "--set", "assist=none mee.alpha=3.0")
+    train, rollout, report = dry_run("hei_ablation", *flags)
+    ov = overrides_of(train)
+    assert ov["experiment"] == "workstation" and ov["init_from"] == str(ckpt.resolve())
+    assert ov["iterations"] == "300" and ov["assist"] == "none" and ov["mee.alpha"] == "3.0"
+    assert ov["reward"] == "hei,assist,none" and ov["seed"] == "0" and ov["exo"] == "gems"
+    assert ov["hydra.sweep.dir"] == "outputs/experiments/hei_finetune/train"
+    jobs = expand(train)
+    assert len(jobs) == 3
+    for job in jobs:
+        validate_job("train.py", compose_job("train.py", job))
+    gens = overrides_of(rollout)["generator"].split(",")
+    assert gens == [f"{d}/generator.pt" for d in job_dirs(train)]
+    for script, bad, message in (
+        ("imr_ablation", ("--finetune", str(ckpt), "--iterations", "5"), "not options of imr_ablation"),
+        ("hei_ablation", ("--iterations", "5"), "go with --finetune CKPT"),
+        ("hei_ablation", ("--finetune", str(ckpt), "--iterations", "0"), "--finetune needs --iterations N"),
+    ):
+        res = subprocess.run(
+            ["bash", str(ROOT / "launchers" / f"{script}.sh"), "--dry-run", *bad],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert res.returncode == 2 and message in res.stderr, (bad, res.stderr)
+
+
 def test_hei_ablation_rollouts_read_the_trained_generators():
     train, rollout, report = dry_run("hei_ablation")
     assert overrides_of(train)["reward"] == "hei,assist,none" and overrides_of(train)["exo"] == "gems"
