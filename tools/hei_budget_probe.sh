@@ -14,8 +14,9 @@ source launchers/_exo_design.sh
 [[ $# -ge 2 ]] || { sed -n '2,8{s/^# \{0,1\}//;p;}' "$0"; exit 2; }
 RUN_DIR="${1%/}" ITER="$2" PHASES="${3:-0.0,0.5}"
 [[ "$ITER" =~ ^[0-9]+$ ]] || { echo "ITERATION='$ITER' is not allowed; need a whole number" >&2; exit 2; }
-CKPT="$RUN_DIR/checkpoints/ckpt_$ITER.pt"
-[[ -f "$CKPT" ]] || { echo "$CKPT does not exist; have: $(ls "$RUN_DIR/checkpoints" | tr '\n' ' ')" >&2; exit 2; }
+# The trainer keeps its last 3 checkpoints; copies kept elsewhere in the run dir (e.g. kept/) count too.
+CKPT="$(find "$RUN_DIR" -name "ckpt_$ITER.pt" -print -quit)"
+[[ -n "$CKPT" ]] || { echo "no ckpt_$ITER.pt under $RUN_DIR; have: $(find "$RUN_DIR" -name 'ckpt_*.pt' -printf '%f ')" >&2; exit 2; }
 NAME="$(basename "$RUN_DIR")" # <reward>_seed<k>: the report reads the reward from it
 OUT="$(dirname "$(dirname "$RUN_DIR")")/budget/${NAME}_it$ITER"
 mkdir -p "$OUT/resume"
