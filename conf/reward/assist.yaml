@@ -7,5 +7,5 @@ terms:
   hei:
     name: assist
     weight: 0.1
-    form: exponential    # mean over sides of 0.5 exp(max(0, P_k) / (5 k))
+    form: linear         # the paper's: mean over sides of max(0, P_k) / (5 k); exponential: the authors' code
     z_scale: 5.0

@@ -74,14 +74,18 @@ class HEIReward(_ExoPowerTerm):
 
 @REWARD_TERMS.register("assist")
 class AssistReward(_ExoPowerTerm):
-    """Assist maximisation, per side averaged (authors' type 1); 0 when kappa ~ 0.
+    """Assist maximisation, per side averaged; 0 when kappa ~ 0.
 
-    ``form: exponential`` (default): ``mean_k 0.5 exp(max(0, P_k) / (z_scale k))``;
-    ``form: linear``: ``mean_k max(0, P_k) / (z_scale k)``.
+    ``form: linear`` (default, the paper's ``(1 / Z) sum_s max(0, P_s)``):
+    ``mean_k max(0, P_k) / (z_scale k)``; ``form: exponential`` (the authors' type 1):
+    ``mean_k 0.5 exp(max(0, P_k) / (z_scale k))``, which grows without a useful bound: measured
+    in a fine-tune from the walker (8 N m and up, ~10 W of assistive power), the term's batch mean
+    was 6e5-3e6 against a gait term below 2, and the critic's explained variance stayed at 0.02
+    (docs/method.md sec. 7.8).
     """
 
     where = "reward.assist"
-    FORMS = ("exponential", "linear")
+    FORMS = ("linear", "exponential")
 
     def forward(self, td: TensorDictBase) -> torch.Tensor:
         x, on = self._per_side_input(td)

@@ -289,11 +289,11 @@ def test_assist_exponential_linear_and_none():
         0.0,
     ]
     lin = [(0 + 3 / 2.5) / 2, (1 / 2.5 + 2 / 2.5) / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    close(R.AssistReward()(td), expo)
-    close(R.AssistReward(form="linear")(td), lin)
-    close(R.AssistReward(z_scale=1.0)(td)[1:2], [(0.5 * EXP(2.0) + 0.5 * EXP(4.0)) / 2])
+    close(R.AssistReward(form="exponential")(td), expo)
+    close(R.AssistReward()(td), lin)
+    close(R.AssistReward(form="exponential", z_scale=1.0)(td)[1:2], [(0.5 * EXP(2.0) + 0.5 * EXP(4.0)) / 2])
     off = ~torch.tensor(ON)
-    assert (R.AssistReward()(td)[off] == 0).all()
+    assert (R.AssistReward(form="exponential")(td)[off] == 0).all()
     close(R.NoReward()(td), [0.0] * 8)
 
 
@@ -437,7 +437,7 @@ def test_reward_options_share_base_through_hydra_defaults(compose):
         "form": "multiplicative",
         "z_scale": 5.0,
     }
-    assert assist["terms"]["hei"]["name"] == "assist" and assist["terms"]["hei"]["form"] == "exponential"
+    assert assist["terms"]["hei"]["name"] == "assist" and assist["terms"]["hei"]["form"] == "linear"
     assert none["terms"]["hei"] == {"name": "none", "weight": 0.0}
     td = keys.synthetic_step(16, num_arm_joints=6)
     assert (R.RewardComposer.from_config(none)(td)[1]["hei"] == 0).all()
@@ -529,7 +529,7 @@ def test_composer_product_and_plugins():
         ),
         (
             {"terms": {"g": {"name": "assist", "form": "additive"}}},
-            r"reward.assist.form='additive' is not allowed; allowed: exponential, linear",
+            r"reward.assist.form='additive' is not allowed; allowed: linear, exponential",
         ),
         (
             {"terms": {"g": {"name": "energy", "curve": "cubic"}}},
