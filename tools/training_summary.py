@@ -1,0 +1,65 @@
+"""A training run's model-card metrics: the means of its first and last 10 iterations (or of the
+window given) of the csv logger's scalars.
+
+    python tools/training_summary.py RUN_DIR [--upto N] [--window 10]
+    python tools/training_summary.py outputs/experiments/hei_finetune/train/hei_seed0 --upto 200
+
+Reads ``RUN_DIR/logs/scalars/<group>/<name>.csv`` (rows ``iteration,value``, logger=csv) and
+prints one Markdown table row per metric below, first window against last (``--upto N``: the last
+window ends at iteration N, for a run that went on past its budget).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+METRICS = {  # scalar -> (what a card calls it, unit)
+    "train/episode_length_s": ("mean training episode length (20 s horizon)", "s"),
+    "train/velocity_error": ("cycle-mean speed error", "m/s"),
+    "reward_terms/hei": ("the HEI slot's term (batch mean; r_HEI, r_assist or 0)", ""),
+    "reward_terms/energy": ("r_energy (batch mean)", ""),
+    "reward_terms/gait": ("gait term (batch mean)", ""),
+    "curriculum/weight/energy": ("energy weight", ""),
+    "curriculum/weight/arm": ("arm weight", ""),
+}
+
+
+def read_series(run_dir: Path, name: str) -> dict[int, float]:
+    path = run_dir / "logs" / "scalars" / f"{name}.csv"
+    if not path.is_file():
+        return {}
+    with path.open() as fh:
+        return {int(float(it)): float(v) for it, v in csv.reader(fh) if it.replace(".", "").isdigit()}
+
+
+def window_mean(series: dict[int, float], first: int, last: int) -> float:
+    values = [v for it, v in series.items() if first <= it <= last]
+    return sum(values) / len(values) if values else float("nan")
+
+
+def main() -> None:
+    raw = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=raw)
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--upto", type=int, default=None, help="the budget's last iteration")
+    parser.add_argument("--window", type=int, default=10, help="iterations per mean (default 10)")
+    args = parser.parse_args()
+    if not (args.run_dir / "logs" / "scalars").is_dir():
+        raise SystemExit(f"run_dir={str(args.run_dir)!r} has no logs/scalars (a run trained with logger=csv)")
+    series = {name: read_series(args.run_dir, name) for name in METRICS}
+    end = args.upto or max((max(s) for s in series.values() if s), default=0)
+    w = args.window
+    print(f"| metric (mean over {w} iterations) | iterations 1-{w} | iterations {end - w + 1}-{end} |")
+    print("|---|---|---|")
+    for name, (label, unit) in METRICS.items():
+        if not series[name]:
+            continue
+        a, b = window_mean(series[name], 1, w), window_mean(series[name], end - w + 1, end)
+        u = f" {unit}" if unit else ""
+        print(f"| {label} | {a:.3g}{u} | {b:.3g}{u} |")
+
+
+if __name__ == "__main__":
+    main()
