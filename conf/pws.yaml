@@ -54,6 +54,7 @@ hydra:
         python pws.py generator=models/healthy_noexo/generator.pt 'grid.stride_ratio=[0.8,1.0,1.2]' 'grid.cadence_ratio=[0.9,1.0,1.1]'
         python pws.py generator=models/healthy_noexo/generator.pt groups_from_app=[mee] mee=umberger2010   # CoT in J/kg/m
         python pws.py generator=models/healthy_noexo/generator.pt method=quadratic speed_from=measured
+        python pws.py generator=models/healthy_noexo/generator.pt 'phases=[0,0.25,0.5,0.75]'   # each point averaged over 4 start phases
         python pws.py select=outputs/multirun/DATE/TIME        # a train.py -m sweep over mee.alpha,mee.beta
       The grid is in ratios of the reference cycle: step length = 0.67 m x stride ratio, step
       frequency = 1.82 steps/s x cadence ratio; an axis is a list or {start, stop, num}. The
