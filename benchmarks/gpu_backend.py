@@ -65,11 +65,9 @@ def walker_model(exo: bool = False):
     """The compiled model of the walker's config (with the exo: the project's full model)."""
     from exoplore.config import train_config
     from exoplore.sim.model import build_model
-    from exoplore.sim.stable_pd import DEFAULT_KP
 
     typed = train_config(walker_config()[1])
-    model_cfg = typed.model if typed.model.kp else dataclasses.replace(typed.model, kp=dict(DEFAULT_KP))
-    return build_model(model_cfg, dataclasses.replace(typed.exo, enabled=exo)).model
+    return build_model(typed.model, dataclasses.replace(typed.exo, enabled=exo)).model
 
 
 def record_walk(path: Path, warmup_steps: int = 50, substeps: int = 50) -> None:

@@ -32,7 +32,7 @@ from exoplore.sim.exo_controller import DelayedOutputFeedback  # noqa: E402
 from exoplore.sim.model import build_model  # noqa: E402
 from exoplore.sim.muscles import MuscleAffineMap  # noqa: E402
 from exoplore.sim.physics import BatchBackend  # noqa: E402
-from exoplore.sim.stable_pd import DEFAULT_KP, StablePD  # noqa: E402
+from exoplore.sim.stable_pd import StablePD  # noqa: E402
 
 
 def parse() -> argparse.Namespace:
@@ -48,7 +48,7 @@ def parse() -> argparse.Namespace:
 def main() -> None:
     args = parse()
     torch.set_num_threads(1)
-    human = build_model(ModelConfig(kp=DEFAULT_KP), ExoConfig(enabled=True))
+    human = build_model(ModelConfig(), ExoConfig(enabled=True))
     m, n = human.model, args.n_sims
     rng = np.random.default_rng(args.seed)
     activations = rng.uniform(0.0, 1.0, (args.reset_every, n, human.n_muscles))

@@ -3,7 +3,7 @@
     python benchmarks/train_throughput.py [--n 64] [--iterations 5] [overrides ...]
 
 One training configuration, composed by Hydra from the real conf/ (default: the paper's
-networks and batch, ``ppo=paper mcn=paper``, exo on, healthy, N = 64; any ``key=value``
+networks and batch, the schema's ``ppo.*`` and ``mcn.*``, exo on, healthy, N = 64; any ``key=value``
 override is passed on), timed in one process:
 
 - raw: ``BatchBackend.step`` of the same model and N with zero controls, as control steps/s

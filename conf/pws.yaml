@@ -3,41 +3,18 @@
 #   python pws.py generator=outputs/DATE/TIME/generator.pt
 #   python pws.py select=outputs/multirun/DATE/TIME      # evalPWS per job (into the job dir), then select
 # The grid is in env ratios: L = 0.67 m x stride ratio, f = 1.82 steps/s x cadence ratio.
+# The keys, their defaults and what they mean are the schema's (exoplore/apps/pws.py PWSAppConfig);
+# the simulation groups and keys (env, model, ...) as in rollout.yaml.
 defaults:
   - pws_schema
-  - env: walk
-  - model: myolegs
   - exo: gems
   - reward: hei
   - mee: alpha_beta
   - pathology: healthy
-  - ppo: paper
-  - mcn: paper
   - logger: none
   - optional experiment: null
   - hydra/default                  # run/sweep dirs: conf/hydra/default.yaml
-  - rollout_options/paper@rollout  # rollout.* cycle window: conf/rollout_options/paper.yaml
   - _self_
-
-generator: null
-select: null
-recompute: false             # select mode: also redo jobs that already have a pws.json
-config_from_generator: true
-groups_from_app: []         # e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
-write_beside_generator: false
-grid:
-  stride_ratio: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3]       # override with a list: 'grid.stride_ratio=[0.8,1.0]'
-  cadence_ratio: [0.75, 0.83, 0.91, 0.99, 1.07, 1.15, 1.23, 1.31]
-kappa: 0.0                   # Alg. 2 evaluates without assistance
-delay: 0.0
-severity: null
-allow_extrapolation: false   # grid/exo outside the generator's training ranges: a warning, not an error
-method: argmin               # argmin (paper) | quadratic | ralston (fit of the speed-CoT curve)
-bin_width: 0.05              # m/s bins of the lower envelope
-speed_from: commanded        # commanded L x f of the grid (paper) | measured from the kept cycles
-v_real: 1.25                 # m/s, human PWS (docs/method.md sec. 15)
-
-figures: true
 
 hydra:
   help:

@@ -13,20 +13,8 @@ defaults:
   - _self_
 
 sweeps: ???              # a sweep dir or a list of them
-label_by: null           # keys naming a job in tables/legends (group choice or config key,
-                         #   looked up in the generator's training job for rollouts); null = swept keys
-metrics:                 # training curves to draw; null = every logged metric
-  - train/reward
-  - train/episode_length_s
-  - train/velocity_error
-  - reward_terms/energy
-  - reward_terms/hei
-  - mcn/loss_imr
-  - mcn/relative_torque_error
-  - ppo/kl
-  - ppo/explained_variance
-figures: true
-v_real: 1.25             # m/s, human PWS for the (alpha, beta) selection
+# The other keys (label_by, metrics: the training curves to draw, figures, v_real), their defaults
+# and what they mean are the schema's (exoplore/apps/report.py ReportConfig).
 
 hydra:
   help:

@@ -11,39 +11,13 @@ defaults:
   - _self_
 
 datasets: ???                    # {preset: [dataset dir of seed 1, seed 2, ...]}
-speeds_kmh: [2.0, 2.5, 3.0, 3.5] # optimal gain = mean optimal kappa over these speeds (paper: 2-3.5 km/h)
-n_severities: 8                  # severity grid over each dataset's severity range
-severity_axis: deviation         # deviation: |severity - healthy value| (0 weakness, 1 contracture) | raw
-neutral: {}                      # healthy severity of presets that are not registered, e.g. {mypreset: 0}
-gait: free                       # free: gait optimised per speed too | fixed
-lambda_1: 0.01                   # as optimize.yaml
-lambda_2: 0.05
-
-surrogate:                       # as optimize.yaml (paper settings; on CPU use fewer epochs)
-  hidden: [256, 256]
-  activations: [gelu, tanh]
-  target: cot
-  epochs: 10000
-  lr_init: 0.1
-  lr_end: 5.0e-4
-  schedule: exponential
-  batch_size: null
-  val_fraction: 0.1
-  patience: 2000
-  eval_every: 10
-  lambda_grad: 5.0e-2
-  lambda_l1: 5.0e-4
-  lambda_l2: 5.0e-4
+# The keys, their defaults and what they mean are the schema's (exoplore/apps/study.py
+# StudyAppConfig; surrogate and optimizer as optimize.yaml's).
+surrogate:
   seed: ${seed}
-  device: auto
-
 optimizer:
-  name: slsqp
   n_starts: 4
   seed: ${seed}
-
-seed: 0
-torch_threads: 1
 
 hydra:
   help:

@@ -6,6 +6,17 @@ node: an unknown key or a wrong type fails at composition with Hydra's message n
 full key. Ranges are checked in ``__post_init__`` when :func:`validate` turns the config
 into objects, still before any work starts. Registry-backed groups (reward, mee, pathology)
 stay free-form here and are validated by building their components (:func:`validate`).
+
+One source of defaults: every schema-backed default is a field default here (or in an app's
+schema, exoplore/apps/*.py) and nowhere in ``conf/``. Why: the library and the tests build
+``ModelConfig()``, ``ExoConfig()``, ``EnvConfig()``, ``TrainConfig()`` in Python without Hydra,
+and Hydra merges the schema first in each primary config, so a yaml value equal to the schema's
+would be a second copy of it, free to drift from the one the library uses. ``conf/`` keeps what
+differs from the schema (a group option's identity: ``exo/none.yaml``'s ``enabled: false``),
+Hydra's own parts (defaults lists, ``hydra:`` blocks, help text) and interpolations
+(``bounds.kappa: ${exo.kappa}``); tests/unit/test_conf_defaults.py holds the rule. So ``env``,
+``model``, ``ppo`` and ``mcn`` are no config groups (one option, nothing to set): their keys are
+overridden as any other (``env.pd_damping=tracking``, ``ppo.lr=1e-4``), their defaults read here.
 """
 
 from __future__ import annotations
@@ -21,7 +32,17 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from exoplore.constants import CADENCE_LIMIT, DELAY_LIMIT, KAPPA_LIMIT, STRIDE_LIMIT
+from exoplore.constants import (
+    CADENCE_LIMIT,
+    CADENCE_RANGE,
+    DEFAULT_KP,
+    DELAY_LIMIT,
+    DELAY_RANGE,
+    KAPPA_LIMIT,
+    KAPPA_RANGE,
+    STRIDE_LIMIT,
+    STRIDE_RANGE,
+)
 
 PD_DAMPINGS = ("absolute", "tracking")  # env.pd_damping
 ACTUATIONS = ("muscles", "torque")  # env.actuation; torque: ideal joint torques on the legs (diagnosis)
@@ -168,31 +189,35 @@ class EnvConfig:
     """Batched gait environment: rates, horizon, gait-parameter ranges (docs/method.md sec. 3)."""
 
     num_envs: int = 64
-    sim_hz: int = 500
-    control_hz: int = 50
-    horizon_s: float = 40.0
+    sim_hz: int = 500  # physics (dt = 2 ms)
+    control_hz: int = 50  # policy steps (10 physics substeps each)
+    horizon_s: float = 40.0  # episode length
     fall_height: float = 0.7
     physics_threads: Any = "auto"  # MuJoCo batch threads: 'auto' = one per core
     # mujoco: mujoco.batch on the CPU; warp: MuJoCo Warp (the warp extra) on physics_device
     physics_backend: str = "mujoco"
     physics_device: str = "auto"  # warp: auto (a GPU if Warp sees one, else cpu), cpu, cuda[:i]
-    stride_ratio: list[float] = field(default_factory=lambda: [0.2, 1.4])
-    cadence_ratio: list[float] = field(default_factory=lambda: [0.7, 1.4])
+    # Gait-parameter ranges (the paper's; also sample.py's default design box: conf/sample.yaml bounds).
+    stride_ratio: list[float] = field(default_factory=lambda: list(STRIDE_RANGE))  # [0.2, 1.4]
+    cadence_ratio: list[float] = field(default_factory=lambda: list(CADENCE_RANGE))  # [0.7, 1.4]
     action_scale: float = 0.04
     phase_scale: float = 0.001
-    # Gait parameters start at the range means and widen to uniform over these PPO iterations.
+    # Curriculum (impl): the gait parameters start at the range means and widen to uniform over
+    # these PPO iterations.
     gait_spread_iters: list[int] = field(default_factory=lambda: [500, 2000])
     # muscles: the MCN drives the legs (the paper); torque: ideal joint torques (diagnosis)
     actuation: str = "muscles"
     # walk: the reference gait (the paper); stand: hold the standing pose at speed 0 (diagnosis)
     task: str = "walk"
     # absolute: the stable PD damps the joint velocity (the authors' implementation); tracking:
-    # it damps the error against the reference's velocity (Tan et al. 2011), a departure
+    # it damps the error against the reference's velocity (Tan et al. 2011's form), a departure
+    # that removes the PD's lag behind a moving target
     pd_damping: str = "absolute"
     # the MCN sees each half cycle in one frame: in the second half (phase >= 0.5) its input
     # (A, tau) is mirrored and its activations mirrored back, as the authors mirror state,
-    # action, activations and exo history; false: one frame for the whole cycle
+    # action, activations and exo history; false: one frame for the whole cycle (docs/method.md sec. 10)
     mirror_mcn: bool = True
+    # start phase of each episode: uniform over [0, 1) (the paper) or adaptive (Phase0SamplerConfig)
     phase0_sampler: Phase0SamplerConfig = field(default_factory=Phase0SamplerConfig)
 
     def __post_init__(self) -> None:
@@ -249,13 +274,14 @@ class EnvConfig:
 class ModelConfig:
     """Musculoskeletal human built from myo-sim's myolegs (docs/method.md sec. 2)."""
 
-    name: str = "myolegs"
-    body_mass: float = 72.9
-    height: float = 1.69
-    feet: str = "box"
-    activation_dynamics: bool = False
-    # Stable-PD proportional gains per joint (kv = sqrt(2 kp)); keys are joint-name prefixes.
-    kp: dict[str, float] = field(default_factory=dict)
+    name: str = "myolegs"  # myo-sim's myolegs (80 muscles) + torque-driven upper body
+    body_mass: float = 72.9  # kg, the human without the exo
+    height: float = 1.69  # m, sizes the upper-body segments (legs keep myolegs' geometry)
+    feet: str = "box"  # box: the paper's box feet; model: myolegs' own foot capsules
+    activation_dynamics: bool = False  # false: ctrl = activation; true: MuJoCo's activation dynamics
+    # Stable-PD stiffness per PD DoF (kv = sqrt(2 kp)): {fnmatch glob or name prefix: gain}, the
+    # first match wins; exoplore.constants.DEFAULT_KP says where each gain comes from.
+    kp: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_KP))
 
     def __post_init__(self) -> None:
         check(30.0 <= self.body_mass <= 150.0, "model.body_mass", self.body_mass, "[30, 150] kg")
@@ -267,16 +293,18 @@ class ModelConfig:
 
 @dataclass
 class ExoConfig:
-    """GEMS hip exoskeleton with delayed output feedback control (docs/method.md sec. 6)."""
+    """Samsung GEMS hip exoskeleton with delayed output feedback control, tau = kappa u(t - dt)
+    (docs/method.md sec. 6). The samplers draw kappa and the delay from these ranges (training,
+    and sample.py's default design box: conf/sample.yaml bounds)."""
 
     enabled: bool = True
-    kappa: list[float] = field(default_factory=lambda: [0.0, 21.0])  # gain range, N m
-    delay: list[float] = field(default_factory=lambda: [0.0, 0.5])  # delay range, s
-    signal: str = "sin_r_minus_sin_l"
-    filter_alpha: float = 0.05
+    kappa: list[float] = field(default_factory=lambda: list(KAPPA_RANGE))  # gain range [0, 21] N m
+    delay: list[float] = field(default_factory=lambda: list(DELAY_RANGE))  # delay range [0, 0.5] s
+    signal: str = "sin_r_minus_sin_l"  # or sin_of_difference
+    filter_alpha: float = 0.05  # EMA of the hip angles at control_hz
     control_hz: int = 100
-    pelvis_mass: float = 1.7
-    thigh_mass: float = 0.3
+    pelvis_mass: float = 1.7  # kg, welded to the pelvis
+    thigh_mass: float = 0.3  # kg per side, welded to each femur
 
     def __post_init__(self) -> None:
         check_range("exo.kappa", self.kappa, *KAPPA_LIMIT)
@@ -295,10 +323,11 @@ class ExoConfig:
 
 @dataclass
 class PPOConfig:
-    """PoseNet PPO hyperparameters (paper table; docs/method.md sec. 9)."""
+    """PoseNet PPO hyperparameters (paper table; docs/method.md sec. 8, 9)."""
 
     lr: float = 5e-5
-    # linear decay of lr to lr_final over lr_decay_iters PPO iterations (None: constant lr)
+    # impl: linear decay of lr to lr_final over lr_decay_iters PPO iterations, the training's
+    # 10,005 iterations without the exo (None: constant lr)
     lr_final: float | None = 2e-5
     lr_decay_iters: int = 10005
     frames_per_batch: int = 8192
@@ -309,8 +338,8 @@ class PPOConfig:
     clip_epsilon: float = 0.2
     kl_coef: float = 0.01
     kl_target: float = 0.01
-    log_std: float = 1.0
-    log_std_upper_body: float = 0.5
+    log_std: float = 1.0  # impl: fixed, on the 18 leg action dims (sigma e^1 = 2.72 action units)
+    log_std_upper_body: float = 0.5  # impl: on the other dims
     hidden: list[int] = field(default_factory=lambda: [512, 512, 512])
     max_grad_norm: float = 0.5
 
@@ -344,8 +373,8 @@ class MCNConfig:
     w_imr: float = 0.1
     imr_threshold: float = 0.1
     hidden: list[int] = field(default_factory=lambda: [256, 256, 256])
-    input_scale: float = 1.0 / 200.0
-    torque_error_scale: float = 0.01
+    input_scale: float = 1.0 / 200.0  # A and the active target torque are scaled by 1/200
+    torque_error_scale: float = 0.01  # the regression term is divided by 100 before squaring
     max_grad_norm: float = 0.5
 
     def __post_init__(self) -> None:
@@ -378,7 +407,8 @@ class WandbConfig:
 
 @dataclass
 class LoggerConfig:
-    """Metrics backend: ``csv`` (run dir), ``wandb`` (offline by default) or ``none``."""
+    """Metrics backend: ``csv`` (CSV files under the run dir's logs/), ``wandb`` (offline by
+    default: ``wandb sync <run dir>/wandb/offline-run-*``) or ``none``."""
 
     backend: str = "csv"
     log_every: int = 1
@@ -441,11 +471,12 @@ class TrainConfig:
     balance: Any = None
     experiment_name: str = "default"
     seed: int = 0
+    # Paper scale (impl): 10,005 PPO iterations without the exo, 24,005 with it (experiment=paper_exo).
     iterations: int = 10005
     checkpoint_every: int = 50
     torch_threads: int = 1  # while collecting (the physics threads own the cores then)
     update_threads: Any = "auto"  # torch threads of the PPO/MCN update: 'auto' = one per core
-    resume: str | None = None
+    resume: str | None = None  # a run dir, checkpoint file or folder; fresh: start over (learn/resume.py)
     # networks (PoseNet actor/critic with the normaliser, MCN) from another run's checkpoint;
     # iteration, optimisers, schedules start fresh under this config (fine-tuning, e.g. exo=gems)
     init_from: str | None = None

@@ -60,7 +60,7 @@ SKIP_TIME=2.0
 SAMPLE=("rollout.skip_time=$SKIP_TIME" "rollout.skip_cycles=${CYCLES%,*}" "rollout.n_cycles=${CYCLES#*,}"
         rollout.extra_cycles=1)
 HEI_WINDOW=("${SAMPLE[@]}")
-[[ "$CYCLES" == 5,10 ]] && HEI_WINDOW=()  # rollout.py's own window: the paper's (conf/rollout_options/paper.yaml)
+[[ "$CYCLES" == 5,10 ]] && HEI_WINDOW=()  # rollout.py's own window: the paper's (RolloutOptionsConfig, exoplore/apps/generator.py)
 BOX=("bounds.delay=[0,$DELAY_MAX]")
 FIT=()
 EXO_KAPPAS=(4 8 12 16 21)  # N m, each with every delay, plus one kappa = 0 row (the baseline)

@@ -1,5 +1,3 @@
 # Env steps in the trainer's own process (TorchRL's Collector): the default, what every run did
-# before this group existed. exoplore/learn/collectors.py
-backend: local
-workers: 1
-cpus_per_worker: 1
+# before this group existed; the schema's settings (exoplore/config.py CollectorConfig).
+# exoplore/learn/collectors.py

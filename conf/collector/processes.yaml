@@ -4,4 +4,3 @@
 #   python train.py collector=processes collector.workers=4 collector.cpus_per_worker=4
 backend: processes
 workers: 2
-cpus_per_worker: 1

@@ -4,7 +4,5 @@
 #   python train.py collector=ray collector.ray.address=auto collector.workers=32 env.num_envs=64
 backend: ray
 workers: 2
-cpus_per_worker: 1
-ray:
-  address: null    # null: start a local Ray in this process; "auto" or "host:port": join a cluster
-  num_cpus: null   # CPUs of that local Ray (null: all of this machine's)
+# collector.ray.address: null (the default) starts a local Ray in this process, "auto" or
+# "host:port" joins a cluster; collector.ray.num_cpus: that local Ray's CPUs (null: all of them)

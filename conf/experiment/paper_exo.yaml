@@ -7,4 +7,3 @@ defaults:
 
 experiment_name: paper_exo
 iterations: 24005
-checkpoint_every: 50

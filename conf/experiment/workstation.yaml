@@ -25,7 +25,6 @@ experiment_name: workstation
 iterations: 20000
 checkpoint_every: 10
 env:
-  num_envs: 64
   horizon_s: 20.0
   gait_spread_iters: [100, 500]
   phase0_sampler:

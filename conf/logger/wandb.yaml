@@ -1,7 +1,3 @@
 # Weights & Biases, offline by default (no network here): `wandb sync <run dir>/wandb/offline-run-*`.
+# Project, mode, entity, tags: logger.wandb.* (exoplore/config.py WandbConfig).
 backend: wandb
-log_every: 1
-wandb:
-  project: exoplore
-  mode: offline
-  job_type: train

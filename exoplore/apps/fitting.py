@@ -31,21 +31,21 @@ class SurrogateSchema:
     """The surrogate's architecture and fit settings (exoplore/optimize/surrogate.py)."""
 
     hidden: list[int] = field(default_factory=lambda: [256, 256])
-    activations: list[str] = field(default_factory=lambda: ["gelu", "tanh"])
-    target: str = "cot"  # cot (paper) | log_cot
-    epochs: int = 10_000
+    activations: list[str] = field(default_factory=lambda: ["gelu", "tanh"])  # one per hidden layer (impl)
+    target: str = "cot"  # cot (paper) | log_cot: fit log CoT, so relative effects weigh alike at every gait
+    epochs: int = 10_000  # paper: 1e4 full-batch epochs (GPU); on CPU use fewer or minibatches
     lr_init: float = 0.1
     lr_end: float = 5e-4
-    schedule: str = "exponential"
-    batch_size: int | None = None
+    schedule: str = "exponential"  # exponential: lr_init (lr_end / lr_init)^(t / T) | cosine
+    batch_size: int | None = None  # None: full batch (paper)
     val_fraction: float = 0.1
-    patience: int | None = 2000
+    patience: int | None = 2000  # epochs without a better validation loss before stopping
     eval_every: int = 10
-    lambda_grad: float = 5e-2
+    lambda_grad: float = 5e-2  # in standardised units of inputs and CoT
     lambda_l1: float = 5e-4
     lambda_l2: float = 5e-4
-    seed: int = 0
-    device: str = "auto"
+    seed: int = 0  # conf/*.yaml: ${seed}
+    device: str = "auto"  # auto: cuda when available
 
     def __post_init__(self) -> None:
         check_widths("surrogate.hidden", self.hidden)  # the rule of ppo.hidden and mcn.hidden
@@ -57,10 +57,14 @@ class CommonSchema:
 
     surrogate_loss: Any = None  # the surrogate_loss group (a registered loss)
     surrogate: SurrogateSchema = field(default_factory=SurrogateSchema)
+    # slsqp | trust-constr | adam, with any keyword of exoplore.optimize.optimizers (impl: 256
+    # starts for adam); conf/*.yaml add seed: ${seed}
     optimizer: Any = field(default_factory=lambda: {"name": "slsqp", "n_starts": 8})
-    gait: str = "free"
-    lambda_1: float = 0.01
-    lambda_2: float = 0.05
+    gait: str = "free"  # free: stride and cadence optimised too, under stride x cadence x 1.34 / 1.1 = v
+    # The objective's CoT term is divided by the dataset's median CoT, so both lambdas are fractions
+    # of a typical CoT: lambda_1 = 0.01 asks a full-range gain to save > 1% (objective.py docstring).
+    lambda_1: float = 0.01  # |kappa| / (kappa box width, 21 N m) per speed
+    lambda_2: float = 0.05  # speed-to-speed jumps of kappa and dt over their box widths
     seed: int = 0
     torch_threads: int = 1
 

@@ -1,10 +1,11 @@
 """What the apps that roll a generator out share (``rollout.py``, ``pws.py``, ``sample.py``).
 
-Their primary configs compose the training groups (env, model, exo, reward, mee, pathology, ppo,
-mcn, logger) so a generator is evaluated on the same simulation it was trained on; their
-schemas extend :class:`GeneratorSimConfig` (a :class:`~exoplore.config.TrainConfig`), so a typo
-in any key fails at composition. :func:`validate_eval` checks the ranges and hands the training
-part to :func:`exoplore.apps.common.prepare`.
+Their primary configs compose the training groups (exo, reward, mee, pathology, logger) over the
+training schema's env, model, ppo and mcn, so a generator is evaluated on the same simulation it
+was trained on; their schemas extend :class:`GeneratorSimConfig` (a
+:class:`~exoplore.config.TrainConfig`), so a typo in any key fails at composition.
+:func:`validate_eval` checks the ranges and hands the training part to
+:func:`exoplore.apps.common.prepare`.
 
 Simulation groups: with ``config_from_generator`` (default) the env/model/exo/reward/mee/
 pathology/mcn groups come from the config the trainer stored in the generator
@@ -105,7 +106,8 @@ class GeneratorSimConfig(TrainConfig):
     ``groups_from_app=[mee] mee=umberger2010`` measures the CoT in joules with another model."""
 
     config_from_generator: bool = True  # simulate with the groups stored in the generator
-    groups_from_app: list[str] = field(default_factory=list)  # of APP_GROUPS
+    # of APP_GROUPS, e.g. [mee] with mee=umberger2010: CoT in J/kg/m from another metabolic model
+    groups_from_app: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -74,13 +74,14 @@ class SyntheticSchema:
 @dataclass
 class DatasetSchema:
     path: str = MISSING  # a dataset dir written by sample.py, or "synthetic"
-    synthetic: SyntheticSchema = field(default_factory=SyntheticSchema)
+    synthetic: SyntheticSchema = field(default_factory=SyntheticSchema)  # only with path=synthetic
 
 
 @dataclass
 class FigureSchema:
-    speed: float = 1.0
-    speed_tol: float = 0.05
+    speed: float = 1.0  # landscape panels at this speed, m/s
+    speed_tol: float = 0.05  # raw-data panel: samples within this many m/s
+    # extra surrogates for the landscape / optimum figure (paper Fig. 8)
     lambda_grads: list[float] = field(default_factory=lambda: [0.1, 0.01])
     grid: int = 41
 
@@ -96,10 +97,14 @@ class OptimizeAppConfig(CommonSchema):
     """Root of ``conf/optimize.yaml``."""
 
     dataset: DatasetSchema = field(default_factory=DatasetSchema)
+    # M = 16 target speeds, m/s: {start, stop, num} or a list
     speeds: Any = field(default_factory=lambda: {"start": 0.6, "stop": 1.5, "num": 16})
+    # fixed non-control inputs of the surrogate, e.g. +conditions.severity=0.2
     conditions: dict[str, float] = field(default_factory=dict)
     figure: FigureSchema = field(default_factory=FigureSchema)
-    check_landscape: list[str] = field(default_factory=list)  # exo_landscape.csv files (report.py)
+    # exo_landscape.csv files of report.py (rollouts at fixed gaits): the surrogate's CoT change
+    # against theirs -> surrogate_vs_direct.csv|png
+    check_landscape: list[str] = field(default_factory=list)
 
 
 def parse_speeds(spec: Any) -> np.ndarray:

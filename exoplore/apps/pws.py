@@ -61,7 +61,8 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class PWSGridConfig:
-    """The (L, f) grid of evalPWS as env ratios: lists (``{start, stop, num}`` also accepted)."""
+    """The (L, f) grid of evalPWS as env ratios: lists (``{start, stop, num}`` also accepted), e.g.
+    ``'grid.stride_ratio=[0.8,1.0]'``; L = 0.67 m x stride ratio, f = 1.82 steps/s x cadence ratio."""
 
     stride_ratio: Any = field(default_factory=lambda: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3])
     cadence_ratio: Any = field(default_factory=lambda: [0.75, 0.83, 0.91, 0.99, 1.07, 1.15, 1.23, 1.31])
@@ -81,9 +82,9 @@ class PWSAppConfig(GeneratorSimConfig):
     severity: float | None = None
     allow_extrapolation: bool = False  # grid or exo outside the generator's training ranges: warn, not fail
     method: str = "argmin"  # argmin (paper) | quadratic | ralston
-    bin_width: float | None = 0.05
+    bin_width: float | None = 0.05  # m/s bins of the lower envelope
     speed_from: str = "commanded"  # commanded (L, f of the grid, paper) | measured (from the cycles)
-    v_real: float = PWS_HUMAN
+    v_real: float = PWS_HUMAN  # m/s, the human PWS (docs/method.md sec. 15)
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
     # start phases per grid point, e.g. [0, 0.25, 0.5, 0.75]: each point is rolled out from each,
     # its CoT is the mean over the valid ones (a point needs half of them valid); single rollouts

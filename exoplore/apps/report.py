@@ -24,7 +24,7 @@ import json
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +60,19 @@ from exoplore.tables import write_rows
 
 log = logging.getLogger(__name__)
 
+# the training curves report.py draws by default (those of them the jobs logged)
+CURVE_METRICS = (
+    "train/reward",
+    "train/episode_length_s",
+    "train/velocity_error",
+    "reward_terms/energy",
+    "reward_terms/hei",
+    "mcn/loss_imr",
+    "mcn/relative_torque_error",
+    "ppo/kl",
+    "ppo/explained_variance",
+)
+
 
 @dataclass
 class ReportConfig:
@@ -67,10 +80,12 @@ class ReportConfig:
     at composition naming the key."""
 
     sweeps: Any = MISSING  # a sweep dir or a list of them
+    # keys naming a job in tables and legends (a group choice or a config key, looked up in the
+    # generator's training job for rollouts); None: the swept keys
     label_by: list[str] | None = None
-    metrics: list[str] | None = None
+    metrics: list[str] | None = field(default_factory=lambda: list(CURVE_METRICS))  # None: every logged one
     figures: bool = True
-    v_real: float = PWS_HUMAN
+    v_real: float = PWS_HUMAN  # m/s, the human PWS of the (alpha, beta) selection
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")

@@ -61,9 +61,9 @@ METRICS = ("nrmse", "r", "ndtw")
 
 @dataclass
 class VideoConfig:
-    """Offscreen video of one rollout (exoplore/analysis/video.py)."""
+    """Offscreen video of one rollout (exoplore/analysis/video.py; MUJOCO_GL=egl)."""
 
-    enabled: bool = False
+    enabled: bool = True  # video.enabled=false skips it
     sample: int = 0  # index of the sample to film
     format: str = "mp4"  # mp4 (imageio-ffmpeg) | gif (pillow)
     fps: int = 25
@@ -98,8 +98,8 @@ class RolloutAppConfig(GeneratorSimConfig):
     """Root of ``conf/rollout.yaml``: roll a generator out on one or several gait samples."""
 
     generator: str = MISSING  # path of an exported generator (a training run's generator.pt)
-    stride_ratio: float = 1.0  # x 1.34 m stride
-    cadence_ratio: float = 1.0  # x 1/1.1 s cycle
+    stride_ratio: float = 1.0  # x 1.34 m stride; step length = 0.67 m x ratio
+    cadence_ratio: float = 1.0  # x 1/1.1 s cycle; step frequency = 1.82 steps/s x ratio
     kappa: float = 0.0  # exo gain (N m)
     delay: float = 0.0  # exo delay (s)
     severity: float | None = None  # pathology severity; null = the pathology group's sampler
@@ -107,7 +107,9 @@ class RolloutAppConfig(GeneratorSimConfig):
     samples: Any = None  # list of {stride_ratio, cadence_ratio, kappa, delay, severity}; overrides the above
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
     figures: bool = True
-    human_data: str = "opensim_subject01"  # the human reference the validation scores against
+    # the human reference the validation scores against: opensim_subject01 | schreiber2019
+    # (exoplore/data/human/README.md)
+    human_data: str = "opensim_subject01"
     video: VideoConfig = field(default_factory=VideoConfig)
 
     def __post_init__(self) -> None:

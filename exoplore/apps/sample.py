@@ -87,7 +87,7 @@ class SampleAppConfig(GeneratorSimConfig):
     """Root of ``conf/sample.yaml`` (the training groups describe the simulation, as in rollout.py)."""
 
     generator: str = MISSING  # exported generator (a training run's generator.pt)
-    n_samples: int = 5000
+    n_samples: int = 5000  # paper: 5k-100k (impl: 100,000)
     method: str = "lhs"  # lhs (paper) | grid (k^d samples)
     seed: int = 42  # design seed (paper impl: 42); also the env seed
     bounds: dict[str, list[float]] = field(
@@ -97,7 +97,7 @@ class SampleAppConfig(GeneratorSimConfig):
     allow_extrapolation: bool = False  # bounds beyond the generator's training ranges: warn (manifest)
     speed_column: str = "commanded"  # dataset 'speed': commanded (ratios, = the optimiser's) | measured
     rollout: RolloutOptionsConfig = field(default_factory=RolloutOptionsConfig)
-    progress: bool = True
+    progress: bool = True  # tqdm bar over samples
 
     def __post_init__(self) -> None:
         super().__post_init__()

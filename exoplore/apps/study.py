@@ -77,12 +77,16 @@ GAIN_PNG, CV_PNG, SUMMARY = "pathology_gain_vs_severity.png", "pathology_cv.png"
 
 @dataclass
 class StudyAppConfig(CommonSchema):
-    """Root of ``conf/study.yaml``."""
+    """Root of ``conf/study.yaml``; the surrogate and optimiser keys as optimize.py's (paper
+    settings; on CPU use fewer epochs)."""
 
     datasets: Any = MISSING  # {preset: [dataset dir per seed, ...]}
+    # optimal gain = mean optimal kappa over these speeds (paper: 2-3.5 km/h)
     speeds_kmh: list[float] = field(default_factory=lambda: [2.0, 2.5, 3.0, 3.5])
-    n_severities: int = 8
+    n_severities: int = 8  # severity grid over each dataset's severity range
+    # deviation: |severity - healthy value| (0 weakness, 1 contracture) | raw
     severity_axis: str = "deviation"
+    # healthy severity of presets that are not registered, e.g. {mypreset: 0}
     neutral: dict[str, float] = field(default_factory=dict)
 
 

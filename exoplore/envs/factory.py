@@ -11,7 +11,6 @@ never imports the learning code that sits above it.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 
 import torch
@@ -30,7 +29,6 @@ from exoplore.sim.model import build_model
 from exoplore.sim.muscles import MuscleAffineMap
 from exoplore.sim.physics import DEFAULT_FIELDS, make_backend
 from exoplore.sim.root_assist import make_root_assist
-from exoplore.sim.stable_pd import DEFAULT_KP
 
 
 def make_phase0_sampler(cfg: Phase0SamplerConfig, seed: int):
@@ -68,14 +66,13 @@ def make_env(
             "(exoplore.learn.training_env.make_training_env passes a fresh one from cfg.mcn)"
         )
     env_cfg = cfg.env
-    model_cfg = cfg.model if cfg.model.kp else dataclasses.replace(cfg.model, kp=dict(DEFAULT_KP))
     seed = int(cfg.seed) if seed is None else int(seed)
     n = env_cfg.num_envs if num_envs is None else int(num_envs)
     if cfg.reward is None:
         raise ValueError("cfg.reward is missing; compose conf/train.yaml (reward group) or set a reward dict")
     composer = RewardComposer.from_config(cfg.reward)
 
-    human = build_model(model_cfg, cfg.exo)
+    human = build_model(cfg.model, cfg.exo)
     muscle_map = MuscleAffineMap(human, rows=human.leg_rows)
     if not isinstance(mcn, torch.nn.Module):
         mcn = mcn(torch.as_tensor(muscle_map.related_rows, dtype=torch.long), len(human.leg_rows))

@@ -39,36 +39,14 @@ from collections.abc import Mapping, Sequence
 import mujoco
 import numpy as np
 
-# PD gains per joint (docs/method.md sec. 5, impl): hip 250/50/200 (flex/add/rot), knee 250,
-# ankle 250, spine 200, shoulder 30-100. Keys are glob patterns on DoF names; the first
-# match wins. Knee patterns name the independent DoF only ("knee_angle_r"), so the
-# knee/patella DoFs of myolegs that equality constraints slave to it
-# ("knee_angle_translation2_r", "knee_angle_beta_rotation1_r", ...) keep gain 0.
-# ours (not in the authors' model): subtalar like the ankle (the authors' ankle is a ball joint that
-# includes inversion), toes 50, arm DoFs 100 (flex/add) and 30 (rotation, elbow, forearm).
-DEFAULT_KP: dict[str, float] = {
-    "hip_flexion_*": 250.0,
-    "hip_adduction_*": 200.0,
-    "hip_rotation_*": 50.0,
-    "knee_angle_[rl]": 250.0,
-    "ankle_angle_*": 250.0,
-    "subtalar_angle_*": 250.0,
-    "mtp_angle_*": 50.0,
-    "lumbar_*": 200.0,
-    "arm_flex_*": 100.0,
-    "arm_add_*": 100.0,
-    "arm_rot_*": 30.0,
-    "elbow_flex_*": 30.0,
-    "pro_sup_*": 30.0,
-}
-
 
 def gains_by_name(dof_names: Sequence[str], gains: Mapping[str, float], default: float = 0.0) -> np.ndarray:
     """Gain per DoF from ``{pattern: gain}``; DoFs matching no pattern get ``default``.
 
     A pattern is an fnmatch glob (``"hip_flexion_*"``, ``"knee_angle_[rl]"``); a pattern
     without glob characters is a prefix (``"hip"`` matches every ``hip...`` DoF). The first
-    matching pattern in the mapping's order wins, so put specific patterns first.
+    matching pattern in the mapping's order wins, so put specific patterns first. The human's
+    gains: ``model.kp``, by default :data:`exoplore.constants.DEFAULT_KP`.
     """
     out = np.full(len(dof_names), float(default))
     patterns = [(p if any(c in p for c in "*?[") else p + "*", float(g)) for p, g in gains.items()]

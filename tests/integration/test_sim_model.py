@@ -5,23 +5,21 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
 
-from exoplore.config import ConfigError, ExoConfig, ModelConfig
+from exoplore.config import ConfigError, ExoConfig, ModelConfig, train_config
+from exoplore.constants import DEFAULT_KP
 from exoplore.sim.model import build_model
 from exoplore.sim.upper_body import UPPER_JOINTS
-
-KP = OmegaConf.load("conf/model/myolegs.yaml").kp
 
 
 @pytest.fixture(scope="module")
 def exo_human():
-    return build_model(ModelConfig(kp=dict(KP)), ExoConfig(enabled=True))
+    return build_model(ModelConfig(), ExoConfig(enabled=True))
 
 
 @pytest.fixture(scope="module")
 def bare_human():
-    return build_model(ModelConfig(kp=dict(KP)), ExoConfig(enabled=False))
+    return build_model(ModelConfig(), ExoConfig(enabled=False))
 
 
 @pytest.fixture(scope="module")
@@ -203,7 +201,7 @@ def test_pd_gains_from_the_yaml(bare_human):
     assert all(kp[d] == 0 for d in bare_human.dep_dofs) and np.all(kp[:6] == 0)
     np.testing.assert_allclose(kv, np.sqrt(2 * kp))
     with pytest.raises(ConfigError, match="no gain for DoFs.*elbow_flex_r"):
-        bare_human.pd_gains({k: v for k, v in KP.items() if not k.startswith("elbow")})
+        bare_human.pd_gains({k: v for k, v in DEFAULT_KP.items() if not k.startswith("elbow")})
 
 
 def test_coupling_matches_mujoco_and_projects_by_virtual_work(exo_human):
@@ -233,13 +231,28 @@ def test_coupling_matches_mujoco_and_projects_by_virtual_work(exo_human):
 
 
 def test_config_files_compose(compose):
-    cfg = compose(["+model=myolegs", "+exo=gems"], config_name=None)
-    model = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ModelConfig), cfg.model))
-    exo = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ExoConfig), cfg.exo))
-    assert model.body_mass == 72.9 and model.feet == "box" and model.kp["knee_angle_[rl]"] == 250
-    assert exo.enabled and exo.pelvis_mass == 1.7 and exo.thigh_mass == 0.3
-    none = compose(["+exo=none"], config_name=None)
-    assert OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ExoConfig), none.exo)).enabled is False
+    """train.yaml's model and exo are the schema's, the ones a library caller builds in Python."""
+    typed = train_config(compose(["exo=gems"]))
+    assert typed.model == ModelConfig() and typed.exo == ExoConfig()
+    assert (
+        typed.model.body_mass == 72.9
+        and typed.model.feet == "box"
+        and typed.model.kp["knee_angle_[rl]"] == 250
+    )
+    assert typed.exo.enabled and typed.exo.pelvis_mass == 1.7 and typed.exo.thigh_mass == 0.3
+    assert train_config(compose(["exo=none"])).exo == ExoConfig(enabled=False)
+
+
+def test_default_gains_cover_every_pd_dof_and_name_only_real_ones(bare_human):
+    """DEFAULT_KP (model.kp's default) gives every PD DoF its gain, and each key matches a DoF."""
+    import fnmatch
+
+    kp, _ = bare_human.pd_gains()
+    assert (kp[bare_human.pd_dofs] > 0).all()
+    names = [bare_human.model.joint(j).name for j in range(bare_human.model.njnt)]
+    for key in DEFAULT_KP:
+        pattern = key if any(c in key for c in "*?[") else key + "*"
+        assert any(fnmatch.fnmatchcase(n, pattern) for n in names), key
 
 
 def test_bad_inputs_raise_clear_errors():

@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 import torch
 
-from exoplore.sim.stable_pd import DEFAULT_KP, StablePD, critical_damping, gains_by_name
+from exoplore.constants import DEFAULT_KP
+from exoplore.sim.stable_pd import StablePD, critical_damping, gains_by_name
 
 torch.set_num_threads(1)
 DT = 0.002

@@ -23,10 +23,9 @@ import numpy as np
 import imageio.v3 as iio
 from exoplore.config import ExoConfig, ModelConfig
 from exoplore.sim.model import build_model
-from exoplore.sim.stable_pd import DEFAULT_KP
 from exoplore.analysis.video import render_rollout
 
-human = build_model(ModelConfig(kp=dict(DEFAULT_KP)), ExoConfig())
+human = build_model(ModelConfig(), ExoConfig())
 q0 = human.standing_qpos
 qpos = np.repeat(q0[None], 4, axis=0)
 qpos[:, 0] += np.array([0.0, 0.3, 0.6, 0.9])  # walk the root forward

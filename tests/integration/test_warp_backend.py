@@ -152,12 +152,10 @@ def test_gate_put_model_on_the_exo_model(warp):
 
     from exoplore.config import train_config
     from exoplore.sim.model import build_model
-    from exoplore.sim.stable_pd import DEFAULT_KP
 
     _, cfg = walker_config()
     typed = train_config(cfg)
-    model_cfg = typed.model if typed.model.kp else dataclasses.replace(typed.model, kp=dict(DEFAULT_KP))
-    human = build_model(model_cfg, dataclasses.replace(typed.exo, enabled=True))
+    human = build_model(typed.model, dataclasses.replace(typed.exo, enabled=True))
     m = human.model
     assert m.nu == 93 and m.ntendon == 80 and m.nwrap == 324  # 80 muscles + 11 upper body + 2 exo
     b = warp.WarpBackend(m, 2, "cpu", fields=FIELDS)

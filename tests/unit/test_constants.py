@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from omegaconf import OmegaConf
-
 from exoplore import constants
+from exoplore.config import train_config
 from exoplore.optimize.lhs import DEFAULT_BOUNDS
 
-CONF = Path(__file__).resolve().parents[2] / "conf"
 
-
-def test_the_default_sampling_box_is_the_training_range_of_the_shipped_config():
-    env, exo = OmegaConf.load(CONF / "env" / "walk.yaml"), OmegaConf.load(CONF / "exo" / "gems.yaml")
+def test_the_default_sampling_box_is_the_training_range_of_the_shipped_config(compose):
+    typed = train_config(compose(["exo=gems"]))  # conf/train.yaml: the schema's env and exo ranges
+    env, exo = typed.env, typed.exo
     trained = {
         "stride_ratio": env.stride_ratio,
         "cadence_ratio": env.cadence_ratio,
