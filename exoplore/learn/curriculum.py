@@ -13,6 +13,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from exoplore.learn.env_parts import GaitSpreadable, RewardScheduled
+
 
 @dataclass(frozen=True)
 class GaitSpreadSchedule:
@@ -31,7 +33,9 @@ class GaitSpreadSchedule:
 
 
 class Curriculum:
-    """Applies both schedules to an env for a PPO iteration; optional hooks are skipped when absent.
+    """Applies both schedules to an env for a PPO iteration; an env without one of the parts
+    (:class:`~exoplore.learn.env_parts.RewardScheduled`,
+    :class:`~exoplore.learn.env_parts.GaitSpreadable`) skips its schedule.
 
     ``apply(it)`` calls ``env.reward_composer.set_iteration(it)`` and
     ``env.set_gait_param_spread(spread(it))`` and returns loggable values: ``curriculum/spread``
@@ -41,8 +45,8 @@ class Curriculum:
     def __init__(self, env: Any, spread: GaitSpreadSchedule) -> None:
         self.env = env
         self.spread = spread
-        self.composer = getattr(env, "reward_composer", None)
-        self._set_spread = getattr(env, "set_gait_param_spread", None)
+        self.composer = env.reward_composer if isinstance(env, RewardScheduled) else None
+        self._set_spread = env.set_gait_param_spread if isinstance(env, GaitSpreadable) else None
         self.iteration: int | None = None
 
     def apply(self, iteration: int) -> dict[str, float]:

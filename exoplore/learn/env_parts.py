@@ -35,10 +35,15 @@ class UpperBodyMasked(Protocol):
 
 
 @runtime_checkable
-class Curricular(Protocol):
-    """An env the curriculum steers: reward weights by iteration, gait-parameter spread."""
+class RewardScheduled(Protocol):
+    """An env whose reward weights the curriculum ramps by iteration."""
 
     reward_composer: Any  # exoplore.rewards.RewardComposer: set_iteration(it), weights
+
+
+@runtime_checkable
+class GaitSpreadable(Protocol):
+    """An env whose gait-parameter spread the curriculum widens (0: at the range means, 1: uniform)."""
 
     def set_gait_param_spread(self, frac: float) -> None: ...
 
