@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from omegaconf import OmegaConf
+from walker_acceptance import walker_config  # benchmarks/: the walker alone, as there
 
 from exoplore.learn.export import load_generator
 from exoplore.rollout.runner import build_eval_env
@@ -148,10 +148,7 @@ def main() -> dict:
         "set": args.set,
     }
     for mode in args.modes:
-        cfg = OmegaConf.create(gen.meta["config"])
-        cfg.exo.enabled = False
-        cfg.pathology = "healthy"
-        cfg.env.physics_threads = 1
+        cfg = walker_config(gen)
         cfg.env.pd_damping = mode
         for item in args.set:
             set_key(cfg, item)
