@@ -11,17 +11,10 @@ the dataset are checked before the fit; a bad one is one line ``error: ...`` (ex
 
 from __future__ import annotations
 
-import hydra
-from omegaconf import DictConfig
+from exoplore.apps.cli import task
+from exoplore.apps.optimize import check_app, work  # also stores optimize_schema
 
-from exoplore.apps.cli import launch
-from exoplore.apps.optimize import check_app, run  # also stores optimize_schema
-
-
-@hydra.main(version_base="1.3", config_path="conf", config_name="optimize")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "optimize", check_app, work, list_or_mapping=("speeds",))
 
 if __name__ == "__main__":
-    launch(main, __file__, "optimize", check_app, list_or_mapping=("speeds",))
+    main()

@@ -5,17 +5,10 @@ pws_points.csv and the speed-CoT figure (or the selection tables) into the Hydra
 (see exoplore/apps/pws.py). A bad input is one line ``error: ...`` (exoplore/apps/cli.py).
 """
 
-import hydra
-from omegaconf import DictConfig
+from exoplore.apps.cli import task
+from exoplore.apps.pws import check_pws, work  # also stores pws_schema
 
-from exoplore.apps.cli import launch
-from exoplore.apps.pws import check_pws, run  # also stores pws_schema
-
-
-@hydra.main(config_path="conf", config_name="pws", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "pws", check_pws, work, list_or_mapping=("grid.stride_ratio", "grid.cadence_ratio"))
 
 if __name__ == "__main__":
-    launch(main, __file__, "pws", check_pws, list_or_mapping=("grid.stride_ratio", "grid.cadence_ratio"))
+    main()

@@ -5,17 +5,10 @@ that is missing or holds no job is an error (one line, exoplore/apps/cli.py). Wr
 run directory (see exoplore/apps/report.py).
 """
 
-import hydra
-from omegaconf import DictConfig
+from exoplore.apps.cli import task
+from exoplore.apps.report import check_report, work  # also stores report_schema
 
-from exoplore.apps.cli import launch
-from exoplore.apps.report import check_report, run  # also stores report_schema
-
-
-@hydra.main(config_path="conf", config_name="report", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "report", check_report, work)
 
 if __name__ == "__main__":
-    launch(main, __file__, "report", check_report)
+    main()

@@ -10,17 +10,10 @@ from exoplore.analysis.video import use_offscreen_gl
 
 use_offscreen_gl()  # before anything imports mujoco: it reads MUJOCO_GL once
 
-import hydra  # noqa: E402
-from omegaconf import DictConfig  # noqa: E402
+from exoplore.apps.cli import task  # noqa: E402
+from exoplore.apps.rollout import check_rollout, work  # noqa: E402  (also stores rollout_schema)
 
-from exoplore.apps.cli import launch  # noqa: E402
-from exoplore.apps.rollout import check_rollout, run  # noqa: E402  (also stores rollout_schema)
-
-
-@hydra.main(config_path="conf", config_name="rollout", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "rollout", check_rollout, work)
 
 if __name__ == "__main__":
-    launch(main, __file__, "rollout", check_rollout)
+    main()

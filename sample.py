@@ -5,17 +5,10 @@ shards, read by ``optimize.py dataset.path=...``) and summary.json (see exoplore
 A bad input is one line ``error: ...`` before any rollout (exoplore/apps/cli.py).
 """
 
-import hydra
-from omegaconf import DictConfig
+from exoplore.apps.cli import task
+from exoplore.apps.sample import check_sampling, check_task, work  # also stores sample_schema
 
-from exoplore.apps.cli import launch
-from exoplore.apps.sample import check_sampling, run  # also stores sample_schema
-
-
-@hydra.main(config_path="conf", config_name="sample", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "sample", check_task, work, precheck=check_sampling, lock_run_dir=True)
 
 if __name__ == "__main__":
-    launch(main, __file__, "sample", check_sampling, lock_run_dir=True)
+    main()

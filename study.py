@@ -9,17 +9,10 @@ Every dataset and setting is checked before the first fit; a bad one is one line
 
 from __future__ import annotations
 
-import hydra
-from omegaconf import DictConfig
+from exoplore.apps.cli import task
+from exoplore.apps.study import check_app, work  # also stores study_schema
 
-from exoplore.apps.cli import launch
-from exoplore.apps.study import check_app, run  # also stores study_schema
-
-
-@hydra.main(version_base="1.3", config_path="conf", config_name="study")
-def main(cfg: DictConfig) -> None:
-    run(cfg)
-
+main = task(__file__, "study", check_app, work)
 
 if __name__ == "__main__":
-    launch(main, __file__, "study", check_app)
+    main()

@@ -6,14 +6,19 @@ env is built. Every app checks its inputs before any work; a failure prints one 
 does not compose: unknown key or option, wrong type, missing required value, bad flag).
 ``HYDRA_FULL_ERROR=1`` turns all of this off and shows the original exception with its traceback.
 
-- :func:`launch` (each root script's ``__main__``): Hydra's own argument parser, composition,
-  the writable run dir and the app's checks (config, generator and dataset files, ranges),
-  before Hydra creates the run dir; for the apps with one writer per run dir (train.py,
-  sample.py) it also takes the run dir's lock (exoplore/apps/runlock.py) before Hydra writes
-  ``.hydra/*.yaml`` there, so a refused second writer leaves the first one's record alone;
-- :func:`run_checked` (inside the Hydra task, so also for each job of a ``-m`` sweep): the
-  app's checks again under :func:`input_errors`, then the work under :func:`work_errors` (a
-  full disk or an unwritable file).
+:func:`task` makes each root script's ``main`` from its app's checks and work, in two stages:
+
+- before Hydra runs (a plain run): Hydra's own argument parser, composition, the writable run
+  dir and the app's checks (config, generator and dataset files, ranges), before Hydra creates
+  the run dir; for the apps with one writer per run dir (train.py, sample.py) it also takes the
+  run dir's lock (exoplore/apps/runlock.py) before Hydra writes ``.hydra/*.yaml`` there, so a
+  refused second writer leaves the first one's record alone;
+- the Hydra task (``hydra.main`` on the absolute ``conf/`` beside the script; also each job of
+  a ``-m`` sweep): the app's checks again under :func:`input_errors`, the one conversion of the
+  composed config into what the work takes (train.py: the typed
+  :class:`~exoplore.config.TrainConfig`), then the work under :func:`work_errors` (a late
+  ``ConfigError``, a full disk or an unwritable file); its return value is the job's (what a
+  sweeper reads: train.py's last metrics) and ``main()``'s.
 
 Library functions raise ordinary exceptions (``ConfigError``, ``ValueError``, ...); only these
 app boundaries turn them into one line.
@@ -22,16 +27,19 @@ app boundaries turn them into one line.
 from __future__ import annotations
 
 import errno
-import importlib
+import functools
 import logging
 import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 from exoplore.config import ConfigError, check
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 FAILED, USAGE = 1, 2
 # OSErrors that mean "the output cannot be written", not a bug
@@ -50,6 +58,7 @@ NO_PRECHECK_FLAGS = (
     "config_dir",
 )
 T = TypeVar("T")
+R = TypeVar("R")
 
 
 class UsageError(ConfigError):
@@ -141,14 +150,6 @@ def output_place() -> str:
     return "an output file"
 
 
-def run_checked(checks: Callable[[], T], work: Callable[[T], Any]) -> Any:
-    """``work(checks())``: every input checked before any work, both with one-line errors."""
-    with input_errors():
-        checked = checks()
-    with work_errors():
-        return work(checked)
-
-
 def check_writable(key: str, path: str | os.PathLike) -> Path:
     """An output directory that exists or can be created: its nearest existing parent is a
     writable directory. Returns the path; raises :class:`ConfigError` naming ``key``."""
@@ -172,27 +173,31 @@ def check_writable(key: str, path: str | os.PathLike) -> Path:
     return target
 
 
-# ------------------------------------------------------------------------------ before Hydra runs
-def launch(
-    main: Callable[[], Any],
+# ------------------------------------------------------------------------------ the root scripts' main
+def task(
     script: str,
     config_name: str,
-    validate: Callable[[Any], Any] | str | None = None,
+    check: Callable[[DictConfig], T],
+    work: Callable[[DictConfig, T], R],
     *,
+    precheck: Callable[[DictConfig], Any] | None = None,
     lock_run_dir: bool = False,
     list_or_mapping: tuple[str, ...] = (),
-) -> None:
-    """Run the Hydra app ``main`` (defined in ``script``) after checking its command line.
+) -> Callable[[], R | None]:
+    """The ``main()`` of the root script ``script`` (its ``__file__``): composes
+    ``conf/<config_name>.yaml`` beside it and runs ``work(cfg, check(cfg))`` as a Hydra task.
 
-    ``validate`` may be ``"module:function"``, imported only once the command line composes, so
-    a typo costs no import of torch.
+    ``check(cfg)``: every input of the app and the one conversion of the composed config into
+    what ``work`` takes (a :class:`~exoplore.config.TrainConfig`, an app's plan); a bad input is
+    one line (module docstring). ``main()`` returns the work's value (None when no task ran:
+    ``--help``, ``--cfg``; or several: ``-m``, whose jobs' values go to the sweeper).
 
-    The pre-check parses the arguments as Hydra does, composes ``config_name`` from the
-    ``conf/`` beside ``script``, checks that ``hydra.run.dir`` can be written and runs
-    ``validate(cfg)`` (the app's checks), so a bad input fails in one composition, before
-    Hydra creates the run dir (the task checks again: cheap next to the work). Flags that
-    print instead of run (``--help``, ``--cfg``) and multiruns skip it: a sweep's jobs are
-    checked one by one in their tasks.
+    Before Hydra runs, a plain run's command line is parsed as Hydra does, composed, its
+    ``hydra.run.dir`` checked writable and ``precheck(cfg)`` run (default ``check``; sample.py's
+    check without the run dir, which Hydra has not made yet), so a bad input fails in one
+    composition, before Hydra creates the run dir (the task checks again: cheap next to the
+    work). Flags that print instead of run (``--help``, ``--cfg``) and multiruns skip it: a
+    sweep's jobs are checked one by one in their tasks.
 
     ``lock_run_dir``: after the checks pass, hold the run dir's writer lock until the app ends
     (the task's own hold nests in it), with ``hydra.run.dir`` pinned to the dir the pre-check
@@ -202,19 +207,49 @@ def launch(
     the default mapping and fails (``Cannot merge DictConfig with ListConfig``), so such an
     override is applied as ``speeds=null speeds=[...]``: the value replaces the default.
     """
-    sys.argv[1:] = replace_either_form(sys.argv[1:], list_or_mapping)
-    if not full_errors():
-        overrides = plain_overrides(sys.argv[1:])
+    import hydra
+
+    conf_dir = Path(script).resolve().parent / "conf"
+    returned: list[R] = []
+
+    @functools.wraps(work)  # Hydra names the job after the unwrapped work's module (train, ...)
+    def job(cfg: DictConfig) -> R:
+        with input_errors():
+            checked = check(cfg)
+        with work_errors():
+            value = work(cfg, checked)
+        returned[:] = [value]
+        return value
+
+    hydra_main = hydra.main(config_path=str(conf_dir), config_name=config_name, version_base="1.3")(job)
+
+    def main() -> R | None:
+        returned.clear()
+        argv = sys.argv[1:] = replace_either_form(sys.argv[1:], list_or_mapping)
+        overrides = None if full_errors() else plain_overrides(argv)
+        run_dir = None
         if overrides is not None:
-            run_dir = precheck(Path(script).resolve().parent / "conf", config_name, overrides, validate)
-            if lock_run_dir and run_dir is not None:
-                return _main_holding(main, run_dir)
-    main()
+            run_dir = precheck_command_line(conf_dir, config_name, overrides, precheck or check)
+        if lock_run_dir and run_dir is not None:
+            _main_holding(hydra_main, run_dir)
+        else:
+            hydra_main()
+        return returned[0] if len(returned) == 1 and not _multirun(argv) else None
+
+    main.__doc__ = f"Run {Path(script).name} on this command line (exoplore.apps.cli.task)."
+    return main
+
+
+def _multirun(argv: list[str]) -> bool:
+    """``-m``/``--multirun`` on the command line (several jobs: their values go to the sweeper)."""
+    from hydra._internal.utils import get_args_parser
+
+    return bool(get_args_parser().parse_args(argv).multirun)
 
 
 def replace_either_form(argv: list[str], keys: tuple[str, ...]) -> list[str]:
     """``key=[...]`` or ``key={...}`` for a key of ``keys`` becomes ``key=null key=...`` (see
-    :func:`launch`)."""
+    :func:`task`)."""
     out = []
     for arg in argv:
         key, sep, value = arg.partition("=")
@@ -259,8 +294,8 @@ def plain_overrides(argv: list[str]) -> list[str] | None:
     return list(args.overrides)
 
 
-def precheck(
-    conf_dir: Path, config_name: str, overrides: list[str], validate: Callable[[Any], Any] | str | None
+def precheck_command_line(
+    conf_dir: Path, config_name: str, overrides: list[str], validate: Callable[[Any], Any]
 ) -> str | None:
     """Compose, check the run dir and validate, exiting with one line on the first problem;
     returns the run dir as resolved here (None when it does not resolve)."""
@@ -272,19 +307,15 @@ def precheck(
         run_dir = OmegaConf.select(cfg, "hydra.run.dir", throw_on_resolution_failure=False)
         if run_dir:
             check_writable("hydra.run.dir", run_dir)
-        if isinstance(validate, str):
-            module, name = validate.split(":")
-            validate = getattr(importlib.import_module(module), name)
-        if validate is not None:
-            with open_dict(cfg):  # the job's config, still typed (a masked copy would lose the schema)
-                del cfg["hydra"]
-            logging.disable(logging.WARNING)  # the task validates again and logs its warnings once
-            _PRECHECK_OVERRIDES = list(overrides)
-            try:
-                validate(cfg)
-            finally:
-                logging.disable(logging.NOTSET)
-                _PRECHECK_OVERRIDES = None
+        with open_dict(cfg):  # the job's config, still typed (a masked copy would lose the schema)
+            del cfg["hydra"]
+        logging.disable(logging.WARNING)  # the task validates again and logs its warnings once
+        _PRECHECK_OVERRIDES = list(overrides)
+        try:
+            validate(cfg)
+        finally:
+            logging.disable(logging.NOTSET)
+            _PRECHECK_OVERRIDES = None
     return str(run_dir) if run_dir else None
 
 

@@ -22,7 +22,6 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig
 
-from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import (
     CommonSchema,
@@ -505,11 +504,9 @@ def write_summary(
     return summary
 
 
-def run(cfg: DictConfig) -> dict:
-    """The ``optimize.py`` app: every setting and the dataset checked, then the fit and the optimum."""
-    return run_checked(
-        lambda: check_app(cfg), lambda checked: run_optimize(checked.settings, run_dir(), checked)
-    )
+def work(_: DictConfig, checked: Checked) -> dict:
+    """The ``optimize.py`` task's work on :func:`check_app`'s result: the fit and the optimum."""
+    return run_optimize(checked.settings, run_dir(), checked)
 
 
 ConfigStore.instance().store(name="optimize_schema", node=OptimizeAppConfig)

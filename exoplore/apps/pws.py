@@ -36,7 +36,7 @@ from exoplore.analysis.pws import (
     write_selection,
 )
 from exoplore.analysis.references import PWS_HUMAN
-from exoplore.apps.cli import fail, run_checked
+from exoplore.apps.cli import fail
 from exoplore.apps.common import run_dir, track
 from exoplore.apps.generator import (
     GENERATOR_FILE,
@@ -427,9 +427,10 @@ def _select(cfg: DictConfig, out: Path, rollout_fn, progress: bool, plan: EvalPl
     return summary
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """The ``pws.py`` app: every check, then evalPWS (or the selection) into the Hydra run dir."""
-    return run_checked(lambda: check_pws(cfg), lambda plan: run_pws(cfg, run_dir(), plan=plan))
+def work(cfg: DictConfig, plan: EvalPlan) -> dict[str, Any]:
+    """The ``pws.py`` task's work on :func:`check_pws`'s plan: evalPWS (or the selection) into the
+    Hydra run dir."""
+    return run_pws(cfg, run_dir(), plan=plan)
 
 
 ConfigStore.instance().store(name="pws_schema", node=PWSAppConfig)

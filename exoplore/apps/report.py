@@ -34,7 +34,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from exoplore.analysis.exo_landscape import exo_landscape, landscape_markdown, plot_exo_landscape
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
-from exoplore.apps.cli import run_checked, task_overrides
+from exoplore.apps.cli import task_overrides
 from exoplore.apps.common import run_dir
 from exoplore.apps.report_tables import (
     hei_conditions,
@@ -423,9 +423,9 @@ def report_doc(
     }
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """The ``report.py`` app: the sweeps checked, then the report into the Hydra run dir."""
-    return run_checked(lambda: check_report(cfg), lambda kwargs: build_report(out_dir=run_dir(), **kwargs))
+def work(_: DictConfig, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``report.py`` task's work on :func:`check_report`'s result: the report into the Hydra run dir."""
+    return build_report(out_dir=run_dir(), **kwargs)
 
 
 ConfigStore.instance().store(name="report_schema", node=ReportConfig)

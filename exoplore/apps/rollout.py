@@ -31,7 +31,6 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir, track
 from exoplore.apps.generator import (
     EvalPlan,
@@ -418,12 +417,8 @@ def write_video(result: RolloutResult, video: DictConfig, out: Path) -> Path:
     )
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """The ``rollout.py`` app: every check, then the rollouts into the Hydra run dir."""
-    return run_checked(lambda: check_rollout(cfg), lambda plan: _recorded_rollout(cfg, plan))
-
-
-def _recorded_rollout(cfg: DictConfig, plan: EvalPlan) -> dict[str, Any]:
+def work(cfg: DictConfig, plan: EvalPlan) -> dict[str, Any]:
+    """The ``rollout.py`` task's work on :func:`check_rollout`'s plan: the rollouts into the Hydra run dir."""
     record_simulation(cfg, [plan.sim])  # .hydra/config.yaml: the groups simulated, not the defaults
     return run_rollout(cfg, run_dir(), plan=plan)
 

@@ -45,7 +45,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-from exoplore.apps.cli import check_writable, run_checked
+from exoplore.apps.cli import check_writable
 from exoplore.apps.common import run_dir, track
 from exoplore.apps.generator import (
     GeneratorSimConfig,
@@ -462,13 +462,14 @@ def write_summary(cfg: DictConfig, plan: SamplingPlan, stats: SamplingStats, out
     return summary
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """The ``sample.py`` app: every check, then the rollouts into the dataset dir."""
-    return run_checked(lambda: check_sampling(cfg, run_dir()), lambda plan: _locked_sampling(cfg, plan))
+def check_task(cfg: DictConfig) -> SamplingPlan:
+    """:func:`check_sampling` in the Hydra task, with its run dir (the default dataset dir's parent)."""
+    return check_sampling(cfg, run_dir())
 
 
-def _locked_sampling(cfg: DictConfig, plan: SamplingPlan) -> dict[str, Any]:
-    """The sampling with one writer in the run dir and in the dataset dir (exoplore/apps/runlock.py)."""
+def work(cfg: DictConfig, plan: SamplingPlan) -> dict[str, Any]:
+    """The ``sample.py`` task's work on :func:`check_task`'s plan: the sampling, with one writer in
+    the run dir and in the dataset dir (exoplore/apps/runlock.py)."""
     with run_dir_lock(run_dir()), run_dir_lock(plan.dataset_dir, "dataset_dir"):
         record_simulation(cfg, [plan.sim])  # .hydra/config.yaml: the groups simulated, not the defaults
         return run_sampling(cfg, run_dir(), plan=plan)

@@ -45,7 +45,6 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import (
     CommonSchema,
@@ -361,9 +360,9 @@ def pathology_study(
     return table
 
 
-def run(cfg: Any) -> list[dict[str, Any]]:
-    """The ``study.py`` app: every dataset and setting checked, then the study into the Hydra run dir."""
-    return run_checked(lambda: check_app(cfg), lambda plan: pathology_study(out_dir=run_dir(), **plan))
+def work(_: Any, plan: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ``study.py`` task's work on :func:`check_app`'s plan: the study into the Hydra run dir."""
+    return pathology_study(out_dir=run_dir(), **plan)
 
 
 ConfigStore.instance().store(name="study_schema", node=StudyAppConfig)

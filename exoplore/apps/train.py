@@ -12,7 +12,6 @@ from pathlib import Path
 
 from omegaconf import DictConfig
 
-from exoplore.apps.cli import run_checked
 from exoplore.apps.common import prepare, run_dir
 from exoplore.apps.runlock import run_dir_lock
 from exoplore.config import ConfigError, TrainConfig, check_batch, config_yaml
@@ -62,8 +61,9 @@ def check_init_from(cfg: TrainConfig) -> None:
 
 
 def validate_train(cfg: DictConfig) -> TrainConfig:
-    """Everything ``train.py`` checks before any work (also run by :func:`exoplore.apps.cli.launch`);
-    returns the typed config, the one conversion of the composed config the library takes."""
+    """Everything ``train.py`` checks before any work (before Hydra runs and in the task:
+    :func:`exoplore.apps.cli.task`); returns the typed config, the one conversion of the
+    composed config the library takes."""
     typed = prepare(cfg)
     check_batch(typed)
     check_resume(typed)
@@ -71,13 +71,10 @@ def validate_train(cfg: DictConfig) -> TrainConfig:
     return typed
 
 
-def run(cfg: DictConfig) -> dict[str, float | str]:
-    """The ``train.py`` app: checks, then training; returns the last iteration's metrics and the
-    exported generator's path (``generator``), what a sweeper reads of a job."""
-    return run_checked(lambda: validate_train(cfg), _train)
-
-
-def _train(cfg: TrainConfig) -> dict[str, float | str]:
+def work(_: DictConfig, cfg: TrainConfig) -> dict[str, float | str]:
+    """The ``train.py`` task's work on the checked config (:func:`validate_train`): training;
+    returns the last iteration's metrics and the exported generator's path (``generator``),
+    what a sweeper reads of a job."""
     from exoplore.learn.resume import find_resume
     from exoplore.learn.run import run as train
 

@@ -557,7 +557,7 @@ def test_bad_input_in_a_process_of_its_own(index, results, files):
 
 
 def test_a_sweep_job_fails_with_one_line_inside_hydra(results):
-    """-m skips the pre-check: the task's own checks (exoplore.apps.cli.run_checked) give the line."""
+    """-m skips the pre-check: the task's own checks (exoplore.apps.cli.task) give the line."""
     _check_one_line(results["multirun"], "holds no Hydra job", 1)
 
 

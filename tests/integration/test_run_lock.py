@@ -100,7 +100,7 @@ def test_sample_py_takes_the_run_dir_and_the_dataset_dir(tmp_path, monkeypatch):
         with pytest.raises(
             ConfigError, match=f"dataset_dir='{tmp_path / 'dataset'}' is in use .*pid {proc.pid}"
         ):
-            sample._locked_sampling(None, plan)
+            sample.work(None, plan)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=30)
