@@ -24,7 +24,7 @@ import json
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +34,7 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from exoplore.analysis.exo_landscape import exo_landscape, landscape_markdown, plot_exo_landscape
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
-from exoplore.apps.cli import run_checked, task_overrides
+from exoplore.apps.cli import task_overrides
 from exoplore.apps.common import run_dir
 from exoplore.apps.report_tables import (
     hei_conditions,
@@ -60,6 +60,19 @@ from exoplore.tables import write_rows
 
 log = logging.getLogger(__name__)
 
+# the training curves report.py draws by default (those of them the jobs logged)
+CURVE_METRICS = (
+    "train/reward",
+    "train/episode_length_s",
+    "train/velocity_error",
+    "reward_terms/energy",
+    "reward_terms/hei",
+    "mcn/loss_imr",
+    "mcn/relative_torque_error",
+    "ppo/kl",
+    "ppo/explained_variance",
+)
+
 
 @dataclass
 class ReportConfig:
@@ -67,10 +80,12 @@ class ReportConfig:
     at composition naming the key."""
 
     sweeps: Any = MISSING  # a sweep dir or a list of them
+    # keys naming a job in tables and legends (a group choice or a config key, looked up in the
+    # generator's training job for rollouts); None: the swept keys
     label_by: list[str] | None = None
-    metrics: list[str] | None = None
+    metrics: list[str] | None = field(default_factory=lambda: list(CURVE_METRICS))  # None: every logged one
     figures: bool = True
-    v_real: float = PWS_HUMAN
+    v_real: float = PWS_HUMAN  # m/s, the human PWS of the (alpha, beta) selection
 
     def __post_init__(self) -> None:
         check(math.isfinite(self.v_real) and self.v_real > 0, "v_real", self.v_real, "> 0 m/s")
@@ -408,9 +423,9 @@ def report_doc(
     }
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """The ``report.py`` app: the sweeps checked, then the report into the Hydra run dir."""
-    return run_checked(lambda: check_report(cfg), lambda kwargs: build_report(out_dir=run_dir(), **kwargs))
+def work(_: DictConfig, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The ``report.py`` task's work on :func:`check_report`'s result: the report into the Hydra run dir."""
+    return build_report(out_dir=run_dir(), **kwargs)
 
 
 ConfigStore.instance().store(name="report_schema", node=ReportConfig)

@@ -45,7 +45,6 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
-from exoplore.apps.cli import run_checked
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import (
     CommonSchema,
@@ -77,12 +76,16 @@ GAIN_PNG, CV_PNG, SUMMARY = "pathology_gain_vs_severity.png", "pathology_cv.png"
 
 @dataclass
 class StudyAppConfig(CommonSchema):
-    """Root of ``conf/study.yaml``."""
+    """Root of ``conf/study.yaml``; the surrogate and optimiser keys as optimize.py's (paper
+    settings; on CPU use fewer epochs)."""
 
     datasets: Any = MISSING  # {preset: [dataset dir per seed, ...]}
+    # optimal gain = mean optimal kappa over these speeds (paper: 2-3.5 km/h)
     speeds_kmh: list[float] = field(default_factory=lambda: [2.0, 2.5, 3.0, 3.5])
-    n_severities: int = 8
+    n_severities: int = 8  # severity grid over each dataset's severity range
+    # deviation: |severity - healthy value| (0 weakness, 1 contracture) | raw
     severity_axis: str = "deviation"
+    # healthy severity of presets that are not registered, e.g. {mypreset: 0}
     neutral: dict[str, float] = field(default_factory=dict)
 
 
@@ -357,9 +360,9 @@ def pathology_study(
     return table
 
 
-def run(cfg: Any) -> list[dict[str, Any]]:
-    """The ``study.py`` app: every dataset and setting checked, then the study into the Hydra run dir."""
-    return run_checked(lambda: check_app(cfg), lambda plan: pathology_study(out_dir=run_dir(), **plan))
+def work(_: Any, plan: dict[str, Any]) -> list[dict[str, Any]]:
+    """The ``study.py`` task's work on :func:`check_app`'s plan: the study into the Hydra run dir."""
+    return pathology_study(out_dir=run_dir(), **plan)
 
 
 ConfigStore.instance().store(name="study_schema", node=StudyAppConfig)
