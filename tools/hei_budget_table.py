@@ -53,6 +53,7 @@ def probe_rows(budget: Path) -> list[dict]:
 def plot(rows: list[dict], png: Path) -> None:
     fig, axes = plt.subplots(1, len(VARIABLES), figsize=(10, 3.8), sharex=True)
     for ax, (var, title) in zip(axes, VARIABLES.items(), strict=True):
+        runs = sorted({r["run"] for r in rows})
         for key in sorted({(r["run"], r["delays_s"]) for r in rows}):
             line = [r for r in rows if (r["run"], r["delays_s"]) == key]
             ax.errorbar(
@@ -61,12 +62,22 @@ def plot(rows: list[dict], png: Path) -> None:
                 yerr=[2 * r[f"{var}_fold_se"] for r in line],
                 marker="o",
                 capsize=2,
+                color=f"C{runs.index(key[0])}",  # one colour per run, one line style per delay pair
+                ls="-" if key[1].startswith("0.05") else "--",
                 label=f"{key[0]}, {key[1]} s",
             )
         if var == "mean_assist_power":
             for name, value in PAPER_ASSIST_FOLD.items():
-                ax.axhline(value, ls="--", lw=0.8, color="grey")
-                ax.text(0, value, f" {name} 0.05->0.25 s", fontsize=7, va="bottom", color="grey")
+                ax.axhline(value, ls=":", lw=0.8, color="grey")
+                ax.text(
+                    0.01,
+                    value,
+                    f"{name} 0.05->0.25 s",
+                    fontsize=7,
+                    va="bottom",
+                    color="grey",
+                    transform=ax.get_yaxis_transform(),
+                )
         ax.axhline(1.0, lw=0.5, color="black")
         ax.set(title=f"{title}: fold change (4 km/h, 8 N m)", xlabel="fine-tune iteration", ylabel="fold")
         ax.legend(fontsize=7)
