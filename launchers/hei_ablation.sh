@@ -15,8 +15,10 @@
 # generator starts from one walker's checkpoint (init_from; the reward curriculum continues that
 # clock, so its weights stay at their end values) and trains the same number of iterations, one
 # seed; the walker's own simulation settings go in --set:
-#   launchers/hei_ablation.sh --finetune CKPT --iterations 300 \
-#       --set 'assist=none mee=alpha_beta mee.alpha=3.0 env.pd_damping=tracking'
+#   launchers/hei_ablation.sh --finetune models/training/walker/resume/ckpt_365.pt --iterations 200 \
+#       --set 'assist=none mee=alpha_beta mee.alpha=3.0 mee.beta=1.0 env.pd_damping=tracking env.mirror_mcn=true'
+# (the shipped three: models/healthy_gems, models/ablation_assist, models/ablation_none; the budget
+# of 200 iterations measured with tools/hei_budget_probe.sh: docs/training.md sec. 9.1)
 # Stages: train -> rollout (one job per generator and start phase) -> report.
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"

@@ -24,7 +24,8 @@
 #   exo_gaits  the same at four other gaits (0.73-1.51 m/s): kappa {8,16} N m x delay {0,0.05,0.1} s
 #              plus kappa = 0 rows per gait (--quick: two gaits, kappa 8, delay 0)
 #   exo_gaits_report  report.py on exo_gaits: exo_gaits_landscape.png|csv|md
-#   hei_response  models/healthy_gems at kappa 8 N m x delay {0.05,...,0.25} s at 2, 3, 4, 5 km/h
+#   hei_response  the three exo generators (models/healthy_gems: r_HEI; models/ablation_assist,
+#              models/ablation_none: the HEI ablation) at kappa 8 N m x delay {0.05,...,0.25} s at 2, 3, 4, 5 km/h
 #              along the human step length / cadence relation, plus kappa = 0 rows per speed (32
 #              samples, CoT and metabolic power in joules: umberger2010), one job per start phase
 #              (RESULTS_HEI_PHASES, default 0.0,0.5; --quick: 2 speeds x 2 delays, 1 phase), the
@@ -48,6 +49,8 @@ parse_args "$@"
 
 HEALTHY=models/healthy_noexo/generator.pt
 GEMS=models/healthy_gems/generator.pt
+# the HEI ablation: one exo generator per HEI reward (hei, assist, none), the same fine-tune each
+HEI_ABLATION="$GEMS,models/ablation_assist/generator.pt,models/ablation_none/generator.pt"
 GRID=('grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]' 'grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]')
 JOULES=('groups_from_app=[mee]' mee=umberger2010)
 N_SAMPLES="${RESULTS_SAMPLES:-1536}"
@@ -129,7 +132,7 @@ single exo_grid_report report.py "sweeps=$(stage_dir exo_grid)"
 multirun exo_gaits rollout.py "generator=$GEMS" "$EXO_GAITS" "rollout.phase0=$EXO_PHASES" "env.num_envs=$EXO_GAITS_N" \
     figures=false video.enabled=false
 single exo_gaits_report report.py "sweeps=$(stage_dir exo_gaits)"
-multirun hei_response rollout.py "generator=$GEMS" "$(hei_samples)" "rollout.phase0=$HEI_PHASES" \
+multirun hei_response rollout.py "generator=$HEI_ABLATION" "$(hei_samples)" "rollout.phase0=$HEI_PHASES" \
     "env.num_envs=$(hei_n_samples)" "${JOULES[@]}" "${HEI_WINDOW[@]}" figures=false video.enabled=false
 single hei_response_report report.py "sweeps=$(stage_dir hei_response)"
 single sample sample.py "generator=$GEMS" method=lhs "n_samples=$N_SAMPLES" seed=42 \

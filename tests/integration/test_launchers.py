@@ -480,9 +480,10 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     hei = overrides_of(stages["hei_response"])
     hei_jobs = expand(stages["hei_response"])
     hei_samples = compose_job("rollout.py", hei_jobs[0]).samples
-    assert hei["generator"] == "models/healthy_gems/generator.pt" and hei["mee"] == "umberger2010"
+    ablation = [f"models/{m}/generator.pt" for m in ("healthy_gems", "ablation_assist", "ablation_none")]
+    assert hei["generator"] == ",".join(ablation) and hei["mee"] == "umberger2010"
     assert int(hei["env.num_envs"]) == len(hei_samples) == (2 if flags else 4) * (3 + (2 if flags else 5))
-    assert len(hei_jobs) == (1 if flags else 2)  # one job per start phase
+    assert len(hei_jobs) == 3 * (1 if flags else 2)  # one job per HEI reward's generator and start phase
     assert hei["rollout.n_cycles"] == ("3" if flags else "5")  # the sample stage's cycle filter
     assert {float(s.kappa) for s in hei_samples} == {0.0, 8.0}
     assert overrides_of(stages["hei_response_report"])["sweeps"] == hei["hydra.sweep.dir"]

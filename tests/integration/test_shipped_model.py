@@ -65,6 +65,32 @@ def test_resume_checkpoint_continues_the_export(model):
     assert state["frames"] == gen.meta["frames"]
 
 
+# The HEI ablation (docs/training.md sec. 9.1): one exo generator per HEI reward, the same walker
+# and budget; the r_HEI arm is healthy_gems, its training state beside it, the others' in models/training.
+ABLATION = {"healthy_gems": "hei", "ablation_assist": "assist", "ablation_none": "none"}
+
+
+@pytest.mark.parametrize("name", sorted(ABLATION))
+def test_hei_ablation_arms_share_walker_and_budget_and_match_their_cards(name):
+    gen = load_generator(ROOT / "models" / name / "generator.pt")
+    reference = load_generator(GEMS / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    assert cfg.reward.terms.hei.name == ABLATION[name] and cfg.exo.enabled and cfg.assist.name == "none"
+    for key in ("iteration", "frames", "init_from"):  # same starting walker, same budget
+        assert gen.meta[key] == reference.meta[key], key
+    numbers = card_numbers(ROOT / "models" / name)
+    assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
+    state_dir = GEMS / "resume" if name == "healthy_gems" else ROOT / "models/training/hei_ablation" / ABLATION[name]
+    (ckpt,) = state_dir.glob("ckpt_*.pt")
+    state, step = read_checkpoint(ckpt)
+    assert step == gen.meta["iteration"] and state["frames"] == gen.meta["frames"]
+    # the export is that checkpoint's policy: every PoseNet weight equal
+    actor = {k.removeprefix("module.0.module."): v for k, v in state["actor"].items()}
+    head = {k.removeprefix("head."): v for k, v in gen.state_dict().items() if k.startswith("head.")}
+    assert head and set(head) <= set(actor)
+    assert all(torch.equal(head[k], actor[k]) for k in head)
+
+
 SHIPPED = sorted((ROOT / "models").rglob("*.pt"))
 
 
