@@ -80,7 +80,8 @@ def test_hei_ablation_arms_share_walker_and_budget_and_match_their_cards(name):
         assert gen.meta[key] == reference.meta[key], key
     numbers = card_numbers(ROOT / "models" / name)
     assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
-    state_dir = GEMS / "resume" if name == "healthy_gems" else ROOT / "models/training/hei_ablation" / ABLATION[name]
+    states = ROOT / "models" / "training" / "hei_ablation"
+    state_dir = GEMS / "resume" if name == "healthy_gems" else states / ABLATION[name]
     (ckpt,) = state_dir.glob("ckpt_*.pt")
     state, step = read_checkpoint(ckpt)
     assert step == gen.meta["iteration"] and state["frames"] == gen.meta["frames"]
