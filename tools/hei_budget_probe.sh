@@ -5,7 +5,8 @@
 #   tools/hei_budget_probe.sh RUN_DIR ITERATION [PHASES]
 #   tools/hei_budget_probe.sh outputs/experiments/hei_finetune/train/hei_seed0 100 0.0,0.5
 # Writes RUN_DIR/../../budget/<run>_it<ITERATION>/{<run>,rollout,report}; report/hei_response_folds.csv
-# holds the fold changes 0.05 -> 0.25 s and 0.15 -> 0.25 s (exoplore/analysis/hei_response.py).
+# holds the fold changes 0.05 -> 0.25 s and 0.15 -> 0.25 s (exoplore/analysis/hei_response.py),
+# report/exo_landscape.csv the CoT change at matched speed at 8 and 16 N m without delay.
 # One thread; the checkpoint is copied first, so a training that rotates it out does not matter.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,13 +29,17 @@ mapfile -t OVERRIDES < <(sed -n 's/^- //p' "$RUN_DIR/.hydra/overrides.yaml" | gr
 python train.py "${OVERRIDES[@]}" "iterations=$ITER" "resume=$PWD/$OUT/resume" logger=none \
     env.physics_threads=1 update_threads=1 torch_threads=1 "hydra.run.dir=$OUT/$NAME"
 
-read -r stride cadence <<<"${HEI_RATIOS[2]}" # 4 km/h
-samples="samples=[{stride_ratio: $stride, cadence_ratio: $cadence, kappa: 0, delay: 0}"
+# 4 km/h: the kappa = 0 rows at 0.8x, 1x, 1.2x the stride (the matched-speed baseline), the delay
+# response at 8 N m, and 8 and 16 N m without delay (does the walker use the device?)
+read -r stride cadence <<<"${HEI_RATIOS[2]}"
+samples="samples=[$(baseline_samples "$stride" "$cadence")"
 for d in 0.05 0.15 0.25; do
-    samples+=", {stride_ratio: $stride, cadence_ratio: $cadence, kappa: $HEI_KAPPA, delay: $d}"
+    samples+=" {stride_ratio: $stride, cadence_ratio: $cadence, kappa: $HEI_KAPPA, delay: $d},"
 done
-python rollout.py -m "generator=$OUT/$NAME/generator.pt" "${samples}]" "rollout.phase0=$PHASES" \
-    env.num_envs=4 env.physics_threads=1 figures=false video.enabled=false \
+samples+=" {stride_ratio: $stride, cadence_ratio: $cadence, kappa: $HEI_KAPPA, delay: 0},"
+samples+=" {stride_ratio: $stride, cadence_ratio: $cadence, kappa: 16, delay: 0}]"
+python rollout.py -m "generator=$OUT/$NAME/generator.pt" "$samples" "rollout.phase0=$PHASES" \
+    env.num_envs=8 env.physics_threads=1 figures=false video.enabled=false \
     "hydra.sweep.dir=$OUT/rollout" 'hydra.sweep.subdir=phase${rollout.phase0}'
 python report.py "sweeps=[$OUT/rollout]" "hydra.run.dir=$OUT/report"
 column -s, -t <"$OUT/report/hei_response_folds.csv" | cut -c1-200

@@ -5,7 +5,8 @@ and one figure (tools/hei_budget_probe.sh writes the probes).
 
 Reads ``<budget>/<run>_it<N>/report/hei_response_folds.csv`` and writes ``<budget>/budget.csv``
 (run, reward, iteration, the 4 km/h fold changes 0.05 -> 0.25 s and 0.15 -> 0.25 s of the RMS exo
-moment and the mean assistive power, each with its SE) and ``<budget>/budget.png`` (the folds
+moment and the mean assistive power, each with its SE, and where probed the CoT change at matched
+speed at 8 and 16 N m without delay) and ``<budget>/budget.png`` (the folds
 against iteration, +- 2 SE, one line per run, the paper's r_HEI and human values dashed).
 """
 
@@ -23,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from exoplore.tables import write_rows  # noqa: E402
 
+HEI_KAPPA = 8.0  # N m: the delay response's gain (launchers/_exo_design.sh)
 PROBE = re.compile(r"^(?P<run>.+)_it(?P<iteration>\d+)$")
 VARIABLES = {"mean_assist_power": "assistive power", "rms_moment": "RMS exo moment"}
 # The paper's assistive-power fold 0.05 -> 0.25 s at 4 km/h (Sec. 4): humans 1.88, r_HEI 1.73.
@@ -37,6 +39,8 @@ def probe_rows(budget: Path) -> list[dict]:
             continue
         with folds.open() as fh:
             for r in csv.DictReader(fh):
+                if float(r["kappa"]) != HEI_KAPPA:  # other gains have no delay pairs
+                    continue
                 row = {
                     "run": match["run"],
                     "reward": r["reward"],
@@ -46,8 +50,27 @@ def probe_rows(budget: Path) -> list[dict]:
                 for var in VARIABLES:
                     row[f"{var}_fold"] = float(r[f"{var}_fold"])
                     row[f"{var}_fold_se"] = float(r[f"{var}_fold_se"])
+                row.update(matched_savings(folds.parent / "exo_landscape.csv"))
                 rows.append(row)
     return sorted(rows, key=lambda r: (r["run"], r["delays_s"], r["iteration"]))
+
+
+def matched_savings(landscape: Path) -> dict[str, float]:
+    """The CoT change at matched speed (%, mean and SE) at each gain without delay, if probed."""
+    out: dict[str, float] = {}
+    if not landscape.is_file():
+        return out
+    with landscape.open() as fh:
+        for r in csv.DictReader(fh):
+            if (
+                float(r["delay"]) == 0.0
+                and float(r["kappa"]) > 0
+                and r["cot_change_matched_pct_mean"] != "nan"
+            ):
+                k = f"{float(r['kappa']):g}"
+                out[f"cot_matched_pct_{k}nm"] = float(r["cot_change_matched_pct_mean"])
+                out[f"cot_matched_pct_{k}nm_se"] = float(r["cot_change_matched_pct_se"])
+    return out
 
 
 def plot(rows: list[dict], png: Path) -> None:
@@ -98,6 +121,11 @@ def main(argv: list[str]) -> None:
             f"{r['run']:12s} it {r['iteration']:4d}  {r['delays_s']:10s} s  "
             f"assist power x{r['mean_assist_power_fold']:.3f} +- {2 * r['mean_assist_power_fold_se']:.3f}  "
             f"RMS moment x{r['rms_moment_fold']:.3f} +- {2 * r['rms_moment_fold_se']:.3f}  (+- 2 SE)"
+            + "".join(
+                f"  CoT at matched speed {k.split('_')[-1]} {r[k]:+.1f} +- {2 * r[k + '_se']:.1f}%"
+                for k in sorted(r)
+                if k.startswith("cot_matched_pct_") and not k.endswith("_se")
+            )
         )
     print(f"-> {budget / 'budget.csv'}, {budget / 'budget.png'}")
 
