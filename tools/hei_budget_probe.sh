@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The fine-tune budget of the HEI ablation (docs/results.md, "HEI ablation"): export one checkpoint
+# The fine-tune budget of the HEI ablation (docs/training.md sec. 9.1): export one checkpoint
 # of a running or finished exo training and measure its delay response at 4 km/h, 8 N m, so the
 # budget is where the response stops changing between checkpoints.
 #   tools/hei_budget_probe.sh RUN_DIR ITERATION [PHASES]
