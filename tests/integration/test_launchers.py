@@ -97,6 +97,14 @@ def validate_job(app: str, cfg) -> None:
         check_settings(OmegaConf.to_container(job, resolve=True))
 
 
+def assert_valid_train_jobs(cmd: list[str], n: int) -> None:
+    """The train.py sweep ``cmd`` expands to ``n`` jobs, each composing and passing train.py's checks."""
+    jobs = expand(cmd)
+    assert len(jobs) == n
+    for job in jobs:
+        validate_job("train.py", compose_job("train.py", job))
+
+
 def job_dirs(cmd: list[str]) -> list[str]:
     """The directory of every job of a multirun command: sweep dir / resolved subdir."""
     out = []
@@ -180,10 +188,7 @@ def test_mee_search_finetune_candidates(tmp_path):
     assert ov["iterations"] == "40" and ov["assist"] == "none" and ov["env.pd_damping"] == "tracking"
     assert ov["mee.alpha"] == "1.0,1.5,2.0" and ov["mee.beta"] == "1.0" and ov["seed"] == "0"
     assert ov["hydra.sweep.dir"] == "outputs/experiments/mee_finetune/train"
-    jobs = expand(train)
-    assert len(jobs) == 3
-    for job in jobs:
-        validate_job("train.py", compose_job("train.py", job))
+    assert_valid_train_jobs(train, 3)
     assert overrides_of(pws)["select"] == ov["hydra.sweep.dir"]
     assert overrides_of(pws)["grid.stride_ratio"] == "[0.7,0.85,1.0,1.15,1.3]"
     assert dry_run("mee_search", *flags, "--alphas", "1.25,1.75")[0][0] == "python"
@@ -214,10 +219,7 @@ def test_hei_ablation_finetune_form(tmp_path):
     assert ov["iterations"] == "300" and ov["assist"] == "none" and ov["mee.alpha"] == "3.0"
     assert ov["reward"] == "hei,assist,none" and ov["seed"] == "0" and ov["exo"] == "gems"
     assert ov["hydra.sweep.dir"] == "outputs/experiments/hei_finetune/train"
-    jobs = expand(train)
-    assert len(jobs) == 3
-    for job in jobs:
-        validate_job("train.py", compose_job("train.py", job))
+    assert_valid_train_jobs(train, 3)
     gens = overrides_of(rollout)["generator"].split(",")
     assert gens == [f"{d}/generator.pt" for d in job_dirs(train)]
     for script, bad, message in (
