@@ -12,8 +12,9 @@ window ends at iteration N, for a run that went on past its budget).
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
+
+from exoplore.apps.sweeps import read_scalars  # the csv logger's reader, as report.py uses
 
 METRICS = {  # scalar -> (what a card calls it, unit)
     "train/episode_length_s": ("mean training episode length (20 s horizon)", "s"),
@@ -26,16 +27,9 @@ METRICS = {  # scalar -> (what a card calls it, unit)
 }
 
 
-def read_series(run_dir: Path, name: str) -> dict[int, float]:
-    path = run_dir / "logs" / "scalars" / f"{name}.csv"
-    if not path.is_file():
-        return {}
-    with path.open() as fh:
-        return {int(float(it)): float(v) for it, v in csv.reader(fh) if it.replace(".", "").isdigit()}
-
-
-def window_mean(series: dict[int, float], first: int, last: int) -> float:
-    values = [v for it, v in series.items() if first <= it <= last]
+def window_mean(series, first: int, last: int) -> float:
+    """Mean of the values logged at iterations ``first``..``last`` (an (n, 2) step, value array)."""
+    values = [v for it, v in series if first <= it <= last]
     return sum(values) / len(values) if values else float("nan")
 
 
@@ -48,13 +42,14 @@ def main() -> None:
     args = parser.parse_args()
     if not (args.run_dir / "logs" / "scalars").is_dir():
         raise SystemExit(f"run_dir={str(args.run_dir)!r} has no logs/scalars (a run trained with logger=csv)")
-    series = {name: read_series(args.run_dir, name) for name in METRICS}
-    end = args.upto or max((max(s) for s in series.values() if s), default=0)
+    logged = read_scalars(args.run_dir)
+    series = {name: logged.get(name, []) for name in METRICS}
+    end = args.upto or int(max((s[-1][0] for s in series.values() if len(s)), default=0))
     w = args.window
     print(f"| metric (mean over {w} iterations) | iterations 1-{w} | iterations {end - w + 1}-{end} |")
     print("|---|---|---|")
     for name, (label, unit) in METRICS.items():
-        if not series[name]:
+        if not len(series[name]):
             continue
         a, b = window_mean(series[name], 1, w), window_mean(series[name], end - w + 1, end)
         u = f" {unit}" if unit else ""
