@@ -6,13 +6,30 @@
 # study.py: optimal gain vs severity per preset and seed with its R^2 and the CoT variability.
 #   launchers/pathology_study.sh [--quick] [--cluster slurm] [--wandb] [--dry-run]
 #   EXOPLORE_N_SAMPLES=60000 launchers/pathology_study.sh     # dataset size per generator (20000)
-# Stages: train -> sample (one job per generator) -> study -> report.
+# Workstation form (a departure: fine-tunes instead of trainings from scratch): every preset's
+# generator starts from the r_HEI exo generator's checkpoint (init_from, its schedule clock
+# carried on) and trains the same number of iterations, one seed, plus calcaneal with reward=none
+# (the paper's row without r_HEI); the source's simulation settings go in --set:
+#   launchers/pathology_study.sh --finetune models/healthy_gems/resume --iterations 300 \
+#       --set 'assist=none mee=alpha_beta mee.alpha=3.0 mee.beta=1.0 env.pd_damping=tracking env.mirror_mcn=true'
+# (EXOPLORE_PATHOLOGIES=crouch,equinus: only these presets; the budget rule, every severity bin's
+# mean episode length above 10 s and its draw probability settled: report.py's severity_bins.csv,
+# docs/training.md sec. 9.2)
+# Stages: train, train_nohei -> sample (one job per generator) -> study -> report.
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 EXPERIMENT=pathology_study
+FINETUNE_OK=1
 parse_args "$@"
 
-if ((QUICK)); then
+NOHEI=()  # presets also trained with reward=none (the fine-tune form: calcaneal, as the paper)
+if [[ -n "$FINETUNE" ]]; then
+    EXPERIMENT=pathology_finetune PRESET=workstation SEEDS="${SEEDS:-0}"
+    PATHOLOGIES=(calcaneal footdrop equinus crouch waddling) NOHEI=(calcaneal)
+    N_SAMPLES="${EXOPLORE_N_SAMPLES:-2000}"
+    SAMPLE=(rollout.skip_time=3.0 rollout.skip_cycles=5 rollout.n_cycles=10 rollout.extra_cycles=1)
+    STUDY=()
+elif ((QUICK)); then
     PRESET=quick SEEDS="${SEEDS:-0}" PATHOLOGIES=(crouch equinus) N_SAMPLES="${EXOPLORE_N_SAMPLES:-256}"
     SAMPLE=(rollout.skip_cycles=2 rollout.n_cycles=3)
     STUDY=(n_severities=3 surrogate.epochs=300 surrogate.patience=100 optimizer.n_starts=2)
@@ -21,6 +38,15 @@ else
     N_SAMPLES="${EXOPLORE_N_SAMPLES:-20000}"
     SAMPLE=()
     STUDY=()
+fi
+
+if [[ -n "${EXOPLORE_PATHOLOGIES:-}" ]]; then
+    [[ "$EXOPLORE_PATHOLOGIES" =~ ^[a-z_]+(,[a-z_]+)*$ ]] ||
+        die "EXOPLORE_PATHOLOGIES='$EXOPLORE_PATHOLOGIES' is not allowed; need preset names separated by commas"
+    IFS=, read -r -a PATHOLOGIES <<<"$EXOPLORE_PATHOLOGIES"
+    keep=()
+    for p in "${NOHEI[@]}"; do [[ ",$EXOPLORE_PATHOLOGIES," == *",$p,"* ]] && keep+=("$p"); done
+    NOHEI=("${keep[@]}")
 fi
 
 # sample.py job k rolls out generator k (Hydra numbers the jobs in the order of the list).
@@ -37,12 +63,28 @@ for p in "${PATHOLOGIES[@]}"; do
     done
     DATASETS+="$p: [$(join "${dirs[@]}")], "
 done
+for p in "${NOHEI[@]}"; do  # the same preset without r_HEI: its own study row
+    dirs=()
+    for seed in "${SEED_LIST[@]}"; do
+        GENERATORS+=("$(stage_dir train_nohei)/${p}_seed${seed}/generator.pt")
+        dirs+=("$(stage_dir sample)/$k/dataset")
+        k=$((k + 1))
+    done
+    DATASETS+="${p}_nohei: [$(join "${dirs[@]}")], "
+done
 DATASETS="${DATASETS%, }}"
 
 multirun train train.py "experiment=$PRESET" exo=gems "pathology=$(join "${PATHOLOGIES[@]}")" "seed=$SEEDS" \
-    'hydra.sweep.subdir=${hydra.runtime.choices.pathology}_seed${seed}'
+    "${FINETUNE_OVERRIDES[@]}" 'hydra.sweep.subdir=${hydra.runtime.choices.pathology}_seed${seed}'
+if ((${#NOHEI[@]})); then
+    multirun train_nohei train.py "experiment=$PRESET" exo=gems reward=none "pathology=$(join "${NOHEI[@]}")" \
+        "seed=$SEEDS" "${FINETUNE_OVERRIDES[@]}" 'hydra.sweep.subdir=${hydra.runtime.choices.pathology}_seed${seed}'
+fi
 multirun sample sample.py "generator=$(join "${GENERATORS[@]}")" method=lhs "n_samples=$N_SAMPLES" seed=42 \
     "${SAMPLE[@]}"
 multirun_one study study.py "$DATASETS" "${STUDY[@]}"
-single report report.py "sweeps=[$(join "$(stage_dir train)" "$(stage_dir sample)" "$(stage_dir study)")]" "label_by=[pathology]"
+TRAIN_SWEEPS=("$(stage_dir train)")
+((${#NOHEI[@]})) && TRAIN_SWEEPS+=("$(stage_dir train_nohei)")
+single report report.py "sweeps=[$(join "${TRAIN_SWEEPS[@]}" "$(stage_dir sample)" "$(stage_dir study)")]" \
+    "label_by=[pathology,reward]"
 finish

@@ -15,7 +15,9 @@ rollout.py jobs with a kappa = 0 row, e.g. one job per ``rollout.phase0``, with 
 speed and the CoT change at matched speed), ``hei_response.csv|png|md``,
 ``hei_response_folds.csv|md`` and ``hei_response_paper.csv|md`` (the exo moment and power against
 delay per generator and speed, their fold changes, beside the paper's numbers;
-exoplore/analysis/hei_response.py), and ``report.json``.
+exoplore/analysis/hei_response.py), ``severity_bins.csv`` + ``severity_bins/<job>.png`` (a
+pathological training's adaptive sampler per severity bin: episode length and draw probability
+against iteration, the study's budget rule; exoplore/analysis/severity_bins.py), and ``report.json``.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from exoplore.analysis.exo_landscape import exo_landscape, landscape_markdown, plot_exo_landscape
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
+from exoplore.analysis.severity_bins import LENGTH as BIN_LENGTH
+from exoplore.analysis.severity_bins import bin_table, budget_reached, plot_severity_bins
 from exoplore.apps.cli import task_overrides
 from exoplore.apps.common import run_dir
 from exoplore.apps.report_tables import (
@@ -50,6 +54,7 @@ from exoplore.apps.sweeps import (
     expected_jobs,
     gather,
     job_dirs,
+    job_label,
     knows_key,
     read_csv,
     read_scalars,
@@ -193,6 +198,7 @@ def build_report(
     add_hei(records, keys, figures, out, files, skipped)
     add_exo_landscape(records, figures, out, files, skipped)
     add_hei_response(records, figures, out, files, skipped)
+    add_severity_bins(records, keys, figures, out, files)
 
     doc = report_doc(records, sweep_list, missing_sweeps, keys, files, skipped)
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=str))
@@ -310,6 +316,30 @@ def add_exo_landscape(
     md = out / "exo_landscape.md"
     md.write_text(landscape_markdown(rows, unit))
     files["exo_landscape_md"] = str(md)
+
+
+def add_severity_bins(
+    records: Sequence[JobRecord], keys: Sequence[str], figures: bool, out: Path, files: dict[str, str]
+) -> None:
+    """Per pathological training job with an adaptive severity sampler: one row per severity bin
+    (its last-window episode length and probability, whether the budget rule holds) and a figure."""
+    from exoplore.pathology import make_pathology
+
+    rows = []
+    for r in records:
+        scalars = read_scalars(r.path) if r.path is not None and r.config is not None else {}
+        if not any(k.startswith(f"{BIN_LENGTH}/") for k in scalars):  # healthy or not adaptive
+            continue
+        edges = make_pathology(OmegaConf.to_container(r.config.pathology)).sampler.edges.numpy()
+        table = bin_table(scalars, edges)
+        label = job_label(r, keys)
+        reached = budget_reached(table)
+        rows += [{"job": label, **row, "budget_reached": reached} for row in table]
+        if figures:
+            png = out / "severity_bins" / f"{safe_name(label)}.png"
+            files[f"severity_bins:{label}"] = str(plot_severity_bins(scalars, edges, png, title=label))
+    if rows:
+        files["severity_bins"] = str(write_rows(out / "severity_bins.csv", rows))
 
 
 def cot_unit_of(records: Sequence[JobRecord]) -> str:

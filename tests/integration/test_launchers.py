@@ -310,6 +310,33 @@ def test_pathology_study_datasets_match_sample_jobs():
         assert f"/{preset}_seed" in gens[k]
 
 
+def test_pathology_study_finetune_form(tmp_path, monkeypatch):
+    """--finetune: five presets with r_HEI plus calcaneal without it, all from one checkpoint for
+    the same iterations; the sample stage reads those six, the study files each under its row."""
+    ckpt = tmp_path / "ckpt_9.pt"
+    ckpt.touch()
+    flags = ("--finetune", str(ckpt), "--iterations", "300", "--set", "assist=none mee.alpha=3.0")
+    train, nohei, sample, study, report = dry_run("pathology_study", *flags)
+    for cmd, n in ((train, 5), (nohei, 1)):
+        ov = overrides_of(cmd)
+        assert ov["init_from"] == str(ckpt.resolve()) and ov["iterations"] == "300" and ov["exo"] == "gems"
+        assert ov["experiment"] == "workstation" and ov["seed"] == "0" and ov["mee.alpha"] == "3.0"
+        assert_valid_train_jobs(cmd, n)
+    assert overrides_of(nohei)["reward"] == "none" and overrides_of(nohei)["pathology"] == "calcaneal"
+    assert "reward" not in overrides_of(train)  # train.py's default, r_HEI
+    gens = overrides_of(sample)["generator"].split(",")
+    assert gens == [f"{d}/generator.pt" for d in job_dirs(train) + job_dirs(nohei)]
+    datasets = compose_job("study.py", expand(study)[0]).datasets
+    assert list(datasets) == ["calcaneal", "footdrop", "equinus", "crouch", "waddling", "calcaneal_nohei"]
+    assert [p for paths in datasets.values() for p in paths] == [f"{d}/dataset" for d in job_dirs(sample)]
+    assert overrides_of(report)["label_by"] == "[pathology,reward]"
+    # one preset at a time: only its jobs, and the reward=none stage only with calcaneal
+    monkeypatch.setenv("EXOPLORE_PATHOLOGIES", "crouch")
+    train, sample, study, report = dry_run("pathology_study", *flags)
+    assert overrides_of(train)["pathology"] == "crouch"
+    assert overrides_of(sample)["generator"] == f"{job_dirs(train)[0]}/generator.pt"
+
+
 def test_pipeline_is_train_sample_optimize_report():
     train, sample, optimize, report = dry_run("pipeline")
     assert [c[1] for c in (train, sample, optimize, report)] == [
