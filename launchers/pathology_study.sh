@@ -54,24 +54,18 @@ GENERATORS=()
 DATASETS="datasets={"
 IFS=, read -r -a SEED_LIST <<<"$SEEDS"
 k=0
-for p in "${PATHOLOGIES[@]}"; do
-    dirs=()
+# add_generators TRAIN_STAGE ROW PRESET: one generator and dataset per seed, filed under the study's ROW
+add_generators() {
+    local dirs=() seed
     for seed in "${SEED_LIST[@]}"; do
-        GENERATORS+=("$(stage_dir train)/${p}_seed${seed}/generator.pt")
+        GENERATORS+=("$(stage_dir "$1")/${3}_seed${seed}/generator.pt")
         dirs+=("$(stage_dir sample)/$k/dataset")
         k=$((k + 1))
     done
-    DATASETS+="$p: [$(join "${dirs[@]}")], "
-done
-for p in "${NOHEI[@]}"; do  # the same preset without r_HEI: its own study row
-    dirs=()
-    for seed in "${SEED_LIST[@]}"; do
-        GENERATORS+=("$(stage_dir train_nohei)/${p}_seed${seed}/generator.pt")
-        dirs+=("$(stage_dir sample)/$k/dataset")
-        k=$((k + 1))
-    done
-    DATASETS+="${p}_nohei: [$(join "${dirs[@]}")], "
-done
+    DATASETS+="$2: [$(join "${dirs[@]}")], "
+}
+for p in "${PATHOLOGIES[@]}"; do add_generators train "$p" "$p"; done
+for p in "${NOHEI[@]}"; do add_generators train_nohei "${p}_nohei" "$p"; done  # the preset without r_HEI
 DATASETS="${DATASETS%, }}"
 
 multirun train train.py "experiment=$PRESET" exo=gems "pathology=$(join "${PATHOLOGIES[@]}")" "seed=$SEEDS" \
