@@ -17,7 +17,7 @@ from pathlib import Path
 from exoplore.apps.sweeps import read_scalars  # the csv logger's reader, as report.py uses
 
 METRICS = {  # scalar -> (what a card calls it, unit)
-    "train/episode_length_s": ("mean training episode length (20 s horizon)", "s"),
+    "train/episode_length_s": ("mean training episode length (20 s horizon; per finished episode)", "s"),
     "train/velocity_error": ("cycle-mean speed error", "m/s"),
     "reward_terms/hei": ("the HEI slot's term (batch mean; r_HEI, r_assist or 0)", ""),
     "reward_terms/energy": ("r_energy (batch mean)", ""),
@@ -27,10 +27,18 @@ METRICS = {  # scalar -> (what a card calls it, unit)
 }
 
 
-def window_mean(series, first: int, last: int) -> float:
-    """Mean of the values logged at iterations ``first``..``last`` (an (n, 2) step, value array)."""
-    values = [v for it, v in series if first <= it <= last]
-    return sum(values) / len(values) if values else float("nan")
+# per-iteration means of finished episodes: weighted by the number finished in that iteration, so
+# an iteration where one walker fell does not count as much as one where 60 reached the horizon
+WEIGHTS = {"train/episode_length_s": "train/episodes"}
+
+
+def window_mean(series, first: int, last: int, weights=None) -> float:
+    """Mean of the values logged at iterations ``first``..``last`` (an (n, 2) step, value array),
+    weighted by ``weights`` logged at the same iterations (None: unweighted)."""
+    w = {it: n for it, n in weights} if weights is not None else {}
+    pairs = [(v, w.get(it, 0.0) if weights is not None else 1.0) for it, v in series if first <= it <= last]
+    total = sum(n for _, n in pairs)
+    return sum(v * n for v, n in pairs) / total if total else float("nan")
 
 
 def main() -> None:
@@ -51,7 +59,8 @@ def main() -> None:
     for name, (label, unit) in METRICS.items():
         if not len(series[name]):
             continue
-        a, b = window_mean(series[name], 1, w), window_mean(series[name], end - w + 1, end)
+        weights = logged.get(WEIGHTS[name]) if name in WEIGHTS else None
+        a, b = (window_mean(series[name], lo, hi, weights) for lo, hi in ((1, w), (end - w + 1, end)))
         u = f" {unit}" if unit else ""
         print(f"| {label} | {a:.3g}{u} | {b:.3g}{u} |")
 
