@@ -10,7 +10,7 @@
 # generator starts from the r_HEI exo generator's checkpoint (init_from, its schedule clock
 # carried on) and trains the same number of iterations, one seed, plus calcaneal with reward=none
 # (the paper's row without r_HEI); the source's simulation settings go in --set:
-#   launchers/pathology_study.sh --finetune models/healthy_gems/resume --iterations 300 \
+#   launchers/pathology_study.sh --finetune models/healthy_gems/resume/ckpt_450.pt --iterations 300 \
 #       --set 'assist=none mee=alpha_beta mee.alpha=3.0 mee.beta=1.0 env.pd_damping=tracking env.mirror_mcn=true'
 # (EXOPLORE_PATHOLOGIES=crouch,equinus: only these presets; the budget rule, every severity bin's
 # mean episode length above 10 s and its draw probability settled: report.py's severity_bins.csv,
