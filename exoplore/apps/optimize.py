@@ -74,6 +74,12 @@ class SyntheticSchema:
 class DatasetSchema:
     path: str = MISSING  # a dataset dir written by sample.py, or "synthetic"
     synthetic: SyntheticSchema = field(default_factory=SyntheticSchema)  # only with path=synthetic
+    # fit on design samples 0 .. first-1 only (a dataset-size ablation from one design; of an LHS
+    # design a random subset, not itself a Latin hypercube); null: every sample
+    first: int | None = None
+
+    def __post_init__(self) -> None:
+        check(self.first is None or self.first >= 1, "dataset.first", self.first, "null or an integer >= 1")
 
 
 @dataclass
@@ -203,6 +209,12 @@ def check_inputs(cfg: Mapping) -> Checked:
         check_speeds(cfg["figure"]["speed"], DEFAULT_BOUNDS, "figure.speed")
         return Checked(speeds, fit_cfg, None)
     data = read_dataset(path)
+    first = cfg["dataset"].get("first")
+    if first is not None:
+        try:
+            data = data.first(int(first))
+        except ValueError as err:
+            raise ConfigError(f"dataset.{err}") from None
     check_dataset(data, path, speeds, cfg, fit_cfg)
     return Checked(speeds, fit_cfg, data)
 

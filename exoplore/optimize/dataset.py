@@ -33,7 +33,7 @@ import logging
 import zipfile
 import zlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -322,6 +322,16 @@ class CoTDataset:
     @property
     def speed(self) -> np.ndarray:
         return self.columns[SPEED]
+
+    def first(self, n: int) -> CoTDataset:
+        """The rows of design samples ``0 .. n-1`` only: a smaller dataset from the same design
+        (of an LHS design, a random subset, not itself a Latin hypercube; of a grid, a slab)."""
+        if not 1 <= n <= self.spec.n_samples:
+            raise ValueError(
+                f"first={n!r} is not allowed; allowed: 1 .. {self.spec.n_samples} (the design's size)"
+            )
+        keep = self.columns[INDEX] < n
+        return replace(self, columns={k: v[keep] for k, v in self.columns.items()})
 
     @property
     def typical_cot(self) -> float:

@@ -198,6 +198,13 @@ CASES = [
     ("optimize", ["dataset.path={nan}"], "0 valid samples (need >= 2): 120 failed (fall: 120)", 1),
     ("optimize", ["dataset.path={nan_sev}"], "0 valid samples", 1),
     ("optimize", ["dataset.path={nan}", "surrogate.epochs=abc"], "surrogate.epochs=abc", 2),
+    ("optimize", ["dataset.path={nan}", "dataset.first=0"], "dataset.first=0 is not allowed", 1),
+    (
+        "optimize",
+        ["dataset.path={nan}", "dataset.first=121"],
+        "dataset.first=121 is not allowed; allowed: 1 .. 120",
+        1,
+    ),
     ("optimize", ["dataset.path=synthetic", "surrogate.epochs=0"], "surrogate.epochs=0", 1),
     ("optimize", ["dataset.path=synthetic", "surrogate.val_fraction=1.5"], "surrogate.val_fraction", 1),
     ("optimize", ["dataset.path=synthetic", "surrogate.foo=1"], "surrogate.foo", 2),

@@ -296,6 +296,50 @@ def test_surrogate_ablation_stages_chain():
     assert "figure.lambda_grads" not in overrides_of(cmds["optimize_lambda_grad"])  # keeps the Fig. 8 extras
 
 
+def test_surrogate_ablation_workstation_form_reuses_one_lhs_dataset(monkeypatch):
+    """EXOPLORE_LHS_DATASET: no training and no LHS sampling; the sizes are that dataset's first N,
+    LHS vs grid compares its first GRID_N with the grid, every fit checked against the landscape."""
+    lhs, landscape = "outputs/x/sample/dataset", "outputs/x/exo_landscape.csv"
+    monkeypatch.setenv("EXOPLORE_GENERATOR", "models/healthy_gems/generator.pt")
+    monkeypatch.setenv("EXOPLORE_LHS_DATASET", lhs)
+    monkeypatch.setenv("EXOPLORE_CHECK_LANDSCAPE", landscape)
+    cmds = {
+        overrides_of(c)["hydra.sweep.dir"].rsplit("/", 1)[1]: c for c in dry_run("surrogate_ablation")[:-1]
+    }
+    assert list(cmds) == [
+        "sample_grid",
+        "optimize_sampling",
+        "optimize_size",
+        "optimize_loss",
+        "optimize_lambda_grad",
+    ]
+    grid = overrides_of(cmds["sample_grid"])
+    assert (
+        grid["n_samples"] == "1296"
+        and grid["rollout.n_cycles"] == "10"
+        and grid["rollout.skip_cycles"] == "5"
+    )
+    (grid_set,) = [f"{d}/dataset" for d in job_dirs(cmds["sample_grid"])]
+    sampling = overrides_of(cmds["optimize_sampling"])
+    assert sampling["dataset.path"].split(",") == [lhs, grid_set] and sampling["dataset.first"] == "1296"
+    size = overrides_of(cmds["optimize_size"])
+    assert size["dataset.path"] == lhs and size["dataset.first"] == "1000,2000,5000"
+    for cmd in cmds.values():
+        if cmd[1] == "optimize.py":
+            assert overrides_of(cmd)["check_landscape"] == f"[{landscape}]"
+            for job in expand(cmd):  # every job composes (dataset.first is a schema key)
+                compose_job("optimize.py", job)
+    monkeypatch.delenv("EXOPLORE_GENERATOR")
+    res = subprocess.run(
+        ["bash", str(ROOT / "launchers" / "surrogate_ablation.sh"), "--dry-run"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert res.returncode == 2 and "EXOPLORE_LHS_DATASET needs EXOPLORE_GENERATOR" in res.stderr
+
+
 def test_pathology_study_datasets_match_sample_jobs():
     train, sample, study, _ = dry_run("pathology_study")
     ov = overrides_of(train)

@@ -153,3 +153,17 @@ def test_grid_dataset_and_manifest_round_trip(tmp_path):
     writer.write(np.arange(16), {**cols, "cot": fake_cot(cols)})
     data = load_dataset(tmp_path)
     assert data.spec == spec and "speed" not in data.columns  # no gait inputs, no speed column
+
+
+def test_first_keeps_the_design_prefix_and_refuses_beyond_the_design(tmp_path):
+    """dataset.first: the rows of samples 0..n-1 (by design index, whatever the shard order)."""
+    writer = CoTShardWriter(tmp_path, DatasetSpec(n_samples=30))
+    write_chunks(writer, np.array([29, 3, 17, 0, 12, 25, 8]), size=3)
+    data = load_dataset(tmp_path)
+    head = data.first(13)
+    assert sorted(head.columns["index"].tolist()) == [0, 3, 8, 12]
+    assert np.allclose(head.cot, fake_cot({k: head.columns[k] for k in ("kappa", "delay")}))
+    assert len(data.first(30)) == 7 and len(data) == 7  # the whole design; the original unchanged
+    for bad in (0, 31):
+        with pytest.raises(ValueError, match=f"first={bad} is not allowed; allowed: 1 .. 30"):
+            data.first(bad)
