@@ -2,6 +2,8 @@
 
     nice -n 19 python benchmarks/surrogate_scaling.py            # full run (several minutes)
     python benchmarks/surrogate_scaling.py --quick               # smoke test (seconds)
+    python benchmarks/surrogate_scaling.py --dataset outputs/experiments/results/sample/dataset \
+        --sizes 1000,2000,4000 --gp-sizes 500,1000,2000,4000 --skip-sampling   # on real rollouts
 
 What is measured, and how:
 * MLP [256, 256] (GELU, Tanh) with the paper's loss (Huber, lambda_grad 5e-2, L1 = L2 = 5e-4),
@@ -24,6 +26,12 @@ What is measured, and how:
   full 17-cycle rollout). Beside it ``raw_steps_per_s`` (benchmarks/physics_throughput.py: bare
   MuJoCo batch stepping, same sims and threads) and ``raw_samples_per_s = raw_steps_per_s /
   steps_per_sample``, the rate the physics alone would allow (target: samples_per_s >= half of it).
+
+* ``--dataset DIR`` (the surrogate ablation's GP baseline): instead of synthetic data, a CoT dataset
+  of sample.py: each size N fits on the design's first N samples and is tested on its last
+  ``--test-n`` (1,000) design samples, the same rows for every size and model; ``test_rmse`` is
+  against those rollouts (their own noise included) where the synthetic runs give ``clean_rmse``
+  against the noise-free landscape. ``n_rows`` counts the valid rows a size had.
 
 Threads: ``--threads`` (default 1; the shared 2-core machine). The last line is one JSON object.
 """
@@ -60,13 +68,42 @@ def synthetic(n: int, seed: int):
     return land, names, x, y, xt, land.clean({k: xt[:, i] for i, k in enumerate(names)})
 
 
+def training_data(args) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(input names, x, y, x_test, y_test): synthetic LHS data of ``args.n`` samples with its clean
+    landscape as the test target, or (``--dataset``) the dataset's first ``args.n`` design samples
+    and its last ``args.test_n`` (module docstring)."""
+    if not args.dataset:
+        _, names, x, y, xt, clean = synthetic(args.n, seed=0)
+        return names, x, y, xt, clean
+    from exoplore.optimize.dataset import load_dataset
+
+    data = load_dataset(args.dataset)
+    split = data.spec.n_samples - args.test_n
+    if not 1 <= args.n <= split:
+        raise SystemExit(
+            f"--n {args.n} is not allowed with --dataset: 1 .. {split} (the design's "
+            f"{data.spec.n_samples} samples minus the {args.test_n} test samples)"
+        )
+    index, x, y = data.columns["index"], data.inputs(), data.cot
+    train, test = index < args.n, index >= split
+    if not test.any():
+        raise SystemExit(
+            f"--dataset {args.dataset}: none of its last {args.test_n} design samples is simulated yet"
+        )
+    return data.input_names, x[train], y[train], x[test], y[test]
+
+
+def rmse_key(args) -> str:
+    return "test_rmse" if args.dataset else "clean_rmse"
+
+
 def worker_mlp(args) -> dict:
     import torch
 
     from exoplore.optimize.surrogate import FitConfig, fit_surrogate, save_surrogate
 
     torch.set_num_threads(args.threads)
-    _, names, x, y, xt, clean = synthetic(args.n, seed=0)
+    names, x, y, xt, yt = training_data(args)
     base = rss_mb()
     cfg = FitConfig(epochs=args.epochs, batch_size=args.batch_size or None, patience=None, eval_every=10)
     res = fit_surrogate(x, y, names, config=cfg)
@@ -79,7 +116,8 @@ def worker_mlp(args) -> dict:
         "peak_rss_mb": rss_mb(),
         "base_rss_mb": base,
         "val_rmse": res.val_rmse,
-        "clean_rmse": float(np.sqrt(np.mean((res.model.predict(xt) - clean) ** 2))),
+        rmse_key(args): float(np.sqrt(np.mean((res.model.predict(xt) - yt) ** 2))),
+        "n_rows": len(y),
     }
     if args.save:
         save_surrogate(res.model, args.save)
@@ -92,18 +130,19 @@ def worker_gp(args) -> dict:
     from exoplore.optimize.gp import ExactGPSurrogate
 
     torch.set_num_threads(args.threads)
-    _, names, x, y, xt, clean = synthetic(args.n, seed=0)
+    names, x, y, xt, yt = training_data(args)
     base = rss_mb()
     gp = ExactGPSurrogate(x, y, names)
     info = gp.fit(iters=args.gp_iters)
-    rmse = float(np.sqrt(np.mean((gp.predict(xt[:1000]) - clean[:1000]) ** 2)))
+    rmse = float(np.sqrt(np.mean((gp.predict(xt[:1000]) - yt[:1000]) ** 2)))
     return {
         "n": args.n,
         "iters": args.gp_iters,
         "fit_s": info["wall_s"],
         "peak_rss_mb": rss_mb(),
         "base_rss_mb": base,
-        "clean_rmse": rmse,
+        rmse_key(args): rmse,
+        "n_rows": len(y),
     }
 
 
@@ -150,7 +189,11 @@ def run_worker(kind: str, args, timeout: float, **extra) -> dict:
         str(args.batch_size),
         "--gp-iters",
         str(args.gp_iters),
+        "--test-n",
+        str(args.test_n),
     ]
+    if args.dataset:
+        cmd += ["--dataset", args.dataset]
     for key, value in extra.items():
         cmd += [f"--{key.replace('_', '-')}", str(value)]
     try:
@@ -236,6 +279,9 @@ def main() -> None:
     p.add_argument("--sample-n", type=int, default=256, help="sample.py samples for samples_per_s")
     p.add_argument("--sample-envs", type=int, default=64, help="sims per sample.py batch")
     p.add_argument("--quick", action="store_true", help="tiny sizes: check that the script runs")
+    p.add_argument("--dataset", default="", help="a sample.py dataset dir instead of synthetic data")
+    p.add_argument("--test-n", type=int, default=1000, help="--dataset: its last N design samples test")
+    p.add_argument("--skip-sampling", action="store_true", help="leave out the sample.py rate")
     args = p.parse_args()
     if args.worker:
         print(
@@ -291,10 +337,11 @@ def main() -> None:
             break
         gp_max_n, prev = n, row
 
-    report["sampling"] = measure_sampling(args)
+    report["sampling"] = None if args.skip_sampling else measure_sampling(args)
     print("sample.py", json.dumps(report["sampling"]), flush=True)
     last = report["mlp"][-1]
     opt = report["optimize"] or {}
+    sampling = report["sampling"] or {}
     print(json.dumps(report))
     print(
         json.dumps(
@@ -303,8 +350,12 @@ def main() -> None:
                 f"mlp_peak_mb_{sizes[-1] // 1000}k": round(last.get("peak_rss_mb", math.nan), 1),
                 "gp_max_n": gp_max_n,
                 "optimize_s_16": round(opt.get("slsqp", {}).get("s", math.nan), 2),
-                "samples_per_s": report["sampling"].get("samples_per_s"),
-                "raw_samples_per_s": report["sampling"].get("raw_samples_per_s"),
+                f"mlp_{rmse_key(args)}_{sizes[-1] // 1000}k": last.get(rmse_key(args)),
+                "gp_" + rmse_key(args): next(
+                    (r.get(rmse_key(args)) for r in reversed(report["gp"]) if rmse_key(args) in r), None
+                ),
+                "samples_per_s": sampling.get("samples_per_s"),
+                "raw_samples_per_s": sampling.get("raw_samples_per_s"),
             }
         )
     )
