@@ -256,6 +256,27 @@ def log_dataset(data: CoTDataset, path: Any) -> None:
     )
 
 
+def walked_speed(data: CoTDataset, path: Any) -> dict[str, float] | None:
+    """The rollouts' measured speed over their commanded one (stride x cadence ratios), over the
+    fitted rows: median and 10th / 90th percentiles. The optimiser's speeds are commanded ones, so a
+    generator that walks faster than told shifts every optimum to a faster walk (docs/results.md
+    sec. 3). None without sample.py's status files (a synthetic or older dataset)."""
+    from exoplore.optimize.dataset import read_status
+    from exoplore.optimize.speed import target_speed
+
+    status = read_status(path) if path != "synthetic" else None
+    if status is None or "measured_speed" not in status:
+        return None
+    measured = dict(zip(status["index"].tolist(), status["measured_speed"].tolist(), strict=True))
+    walked = np.array([measured.get(int(i), np.nan) for i in data.columns["index"]])
+    ratio = walked / target_speed(data.columns["stride_ratio"], data.columns["cadence_ratio"])
+    ratio = ratio[np.isfinite(ratio)]
+    if not ratio.size:
+        return None
+    p10, median, p90 = np.percentile(ratio, [10, 50, 90])
+    return {"median": float(median), "p10": float(p10), "p90": float(p90), "n": int(ratio.size)}
+
+
 RAW_EFFECT_BINS = 4  # delay bins of the surrogate-free exo-effect check
 
 
@@ -376,6 +397,16 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
             raise ConfigError(str(err)) from None
     log_dataset(data, cfg["dataset"]["path"])
     raw_effect = raw_exo_effect(data, out_dir)
+    walked = walked_speed(data, cfg["dataset"]["path"])
+    if walked is not None:
+        log.info(
+            "the rollouts walked %.3f x their commanded speed (median; 10-90%%: %.3f-%.3f, %d rows): "
+            "optimum.csv's speeds are commanded",
+            walked["median"],
+            walked["p10"],
+            walked["p90"],
+            walked["n"],
+        )
 
     main = fit(data, cfg, fit_cfg)
     save_fit(main, data, cfg, fit_cfg, out_dir / "surrogate.pt")
@@ -384,7 +415,7 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
     result.to_csv(out_dir / "optimum.csv", unit or "")
     write_figures(main, result, data, speeds, cfg, fit_cfg, out_dir, unit or "")
     check = check_against_landscapes(main.model, data, cfg, out_dir)
-    return write_summary(main, result, data, out_dir, raw_effect, check, unit)
+    return write_summary(main, result, data, out_dir, raw_effect, check, unit, walked)
 
 
 def check_against_landscapes(model, data: CoTDataset, cfg: Mapping, out_dir: Path) -> dict | None:
@@ -491,6 +522,7 @@ def write_summary(
     raw_effect: list[dict],
     landscape_check: dict | None = None,
     cot_unit: str | None = None,
+    walked: dict | None = None,
 ) -> dict:
     from exoplore.optimize.optimizers import total_variation
 
@@ -510,6 +542,7 @@ def write_summary(
         "tv_delay": total_variation(result.delay),
         "raw_exo_effect": raw_effect,
         "landscape_check": landscape_check,
+        "walked_over_commanded_speed": walked,  # measured / commanded speed of the fitted rows
         "files": sorted(p.name for p in out_dir.iterdir() if p.is_file()),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))

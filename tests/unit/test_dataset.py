@@ -167,3 +167,29 @@ def test_first_keeps_the_design_prefix_and_refuses_beyond_the_design(tmp_path):
     for bad in (0, 31):
         with pytest.raises(ValueError, match=f"first={bad} is not allowed; allowed: 1 .. 30"):
             data.first(bad)
+
+
+def test_walked_speed_is_measured_over_commanded_of_the_fitted_rows(tmp_path):
+    """optimize.py's walked_over_commanded_speed: status files' measured speed over stride x cadence
+    x 1.34 / 1.1, over the rows that were fitted (a failed sample's NaN left out)."""
+    from exoplore.apps.optimize import walked_speed
+    from exoplore.optimize.dataset import write_status
+
+    writer = CoTShardWriter(tmp_path, DatasetSpec(n_samples=20))
+    index = np.arange(10)
+    cols = writer.inputs(index)
+    writer.write(index, {**cols, "cot": fake_cot(cols)})
+    commanded = target_speed(cols["stride_ratio"], cols["cadence_ratio"])
+    factor = 1.0 + 0.02 * index  # sample k walks (1 + 0.02 k) x its command
+    measured = commanded * factor
+    measured[3] = np.nan  # a fall: no measured speed
+    write_status(tmp_path, index, {"measured_speed": measured})
+    data = load_dataset(tmp_path)
+    got = walked_speed(data, tmp_path)
+    expected = np.delete(factor, 3)
+    assert got["n"] == 9 and np.isclose(got["median"], np.median(expected))
+    assert np.isclose(got["p10"], np.percentile(expected, 10)) and np.isclose(
+        got["p90"], np.percentile(expected, 90)
+    )
+    assert walked_speed(data.first(3), tmp_path)["median"] == pytest.approx(1.02)  # rows 0, 1, 2
+    assert walked_speed(data, "synthetic") is None
