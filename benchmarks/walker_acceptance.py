@@ -8,7 +8,15 @@ sims, stepped for ``--seconds`` (20):
   at least 7 of 9 must stay up.
 Prints one row per sim and, last, one JSON object with the counts and ``"accepted"``.
 
+A pathological generator (its stored ``pathology`` is not healthy) gets the pathology study's
+acceptance instead: the reference gait from the five start phases at the low end, middle and
+high end of its training severity range (``--severities`` to choose others; for a contracture
+preset such as crouch the low end, c = 0.55, is the most severe), the exo on at kappa = 0 (the
+body it trained in), each of the 15 sims required to walk the 20 s; speed and heel strikes are
+reported, not required (a pathology changes the gait).
+
     python benchmarks/walker_acceptance.py [--generator models/healthy_noexo/generator.pt]
+    python benchmarks/walker_acceptance.py --generator models/crouch_gems/generator.pt
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -41,12 +50,29 @@ def walker_config(gen):
     return cfg
 
 
+def pathology_severities(gen) -> tuple[Any, list[float]] | None:
+    """(its stored config with one physics thread, [low, middle, high] of its severity range), or
+    None for a healthy generator."""
+    from exoplore.pathology import make_pathology
+
+    cfg = OmegaConf.create(gen.meta["config"])
+    spec = OmegaConf.to_container(cfg.pathology) if OmegaConf.is_config(cfg.pathology) else cfg.pathology
+    sampler = make_pathology(spec).sampler
+    if (spec if isinstance(spec, str) else spec.get("name")) == "healthy":
+        return None
+    cfg.env.physics_threads = 1
+    return cfg, [sampler.low, (sampler.low + sampler.high) / 2, sampler.high]
+
+
 def main() -> dict:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--generator", type=Path, default=REPO / "models" / "healthy_noexo" / "generator.pt")
     parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument(
+        "--severities", type=float, nargs="+", default=None, help="a pathological generator: these severities"
+    )
     parser.add_argument(
         "--phases",
         type=float,
@@ -57,8 +83,16 @@ def main() -> dict:
     args = parser.parse_args()
     torch.set_num_threads(1)
     gen = load_generator(args.generator)
-    cfg = walker_config(gen)
-    cases = [("phase", 1.0, 1.0, p) for p in args.phases] + [("grid", s, c, 0.0) for s, c in GRID]
+    pathological = pathology_severities(gen)
+    if pathological is None:
+        cfg = walker_config(gen)
+        cases = [("phase", 1.0, 1.0, p, None) for p in args.phases] + [
+            ("grid", s, c, 0.0, None) for s, c in GRID
+        ]
+    else:
+        cfg, severities = pathological
+        severities = args.severities or severities
+        cases = [("severity", 1.0, 1.0, p, v) for v in severities for p in args.phases]
     n = len(cases)
     env = build_eval_env(gen, cfg, batch=n, horizon_s=args.seconds + 1.0, seed=0)
     env.set_params(
@@ -67,6 +101,7 @@ def main() -> dict:
         phase0=np.array([c[3] for c in cases]),
         kappa=0.0,
         delay=0.0,
+        severity=None if pathological is None else np.array([c[4] for c in cases]),
     )
     policy = gen.policy_module()
     td = env.reset()
@@ -87,7 +122,7 @@ def main() -> dict:
             break
     env.close()
     rows = []
-    for i, (kind, s, c, p) in enumerate(cases):
+    for i, (kind, s, c, p, severity) in enumerate(cases):
         v_des = float(target_speed(s, c))
         speed = (x_end[i] - x0[i]) / max(fell[i], 1e-9)
         ok_speed = abs(speed - v_des) <= 0.15 * v_des
@@ -103,9 +138,25 @@ def main() -> dict:
                 "target": round(v_des, 3),
                 "speed_ok": bool(ok_speed),
                 "strikes": strikes[i].tolist(),
+                **({} if severity is None else {"severity": round(float(severity), 4)}),
             }
         )
         print(rows[-1])
+    if pathological is not None:
+        levels = list(dict.fromkeys(r["severity"] for r in rows))
+        return print_summary(
+            {
+                "generator": os.path.relpath(args.generator),
+                "iteration": gen.meta.get("iteration"),
+                "frames": gen.meta.get("frames"),
+                "walking_per_severity": {
+                    str(v): sum(r["walked"] for r in rows if r["severity"] == v) for v in levels
+                },
+                "up_mean_s": round(float(np.mean([r["up_s"] for r in rows])), 2),
+                "accepted": bool(sorted(args.phases) == sorted(PHASES) and all(r["walked"] for r in rows)),
+                "wall_s": round(time.perf_counter() - start, 1),
+            }
+        )
     phase = [r for r in rows if r["kind"] == "phase"]
     grid = [r for r in rows if r["kind"] == "grid"]
     phase_ok = [r["walked"] and r["speed_ok"] and min(r["strikes"]) >= 15 for r in phase]
@@ -122,6 +173,10 @@ def main() -> dict:
         ),
         "wall_s": round(time.perf_counter() - start, 1),
     }
+    return print_summary(summary)
+
+
+def print_summary(summary: dict) -> dict:
     print(json.dumps(summary))
     return summary
 
