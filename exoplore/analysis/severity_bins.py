@@ -94,6 +94,29 @@ def budget_reached(
     )
 
 
+def budget_iteration(
+    scalars: Mapping[str, np.ndarray],
+    edges: np.ndarray,
+    window: int = 10,
+    floor: float = MIN_LENGTH_S,
+    drift: float = SETTLED_DRIFT,
+) -> float:
+    """The first logged iteration from which :func:`budget_reached` holds on the run's scalars up
+    to every later iteration, i.e. the fine-tune budget the rule gives (NaN if it does not hold at
+    the last one)."""
+    series = bin_series(scalars, LENGTH)
+    if series is None:
+        return float("nan")
+    since = float("nan")
+    for end in series[0]:
+        upto = {k: v[v[:, 0] <= end] for k, v in scalars.items() if k.startswith((LENGTH, PROBABILITY))}
+        if budget_reached(bin_table(upto, edges, window, floor), floor, drift):
+            since = end if np.isnan(since) else since
+        else:
+            since = float("nan")
+    return float(since)
+
+
 def plot_severity_bins(
     scalars: Mapping[str, np.ndarray],
     edges: np.ndarray,

@@ -37,7 +37,7 @@ from exoplore.analysis.exo_landscape import exo_landscape, landscape_markdown, p
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
 from exoplore.analysis.severity_bins import LENGTH as BIN_LENGTH
-from exoplore.analysis.severity_bins import bin_table, budget_reached, plot_severity_bins
+from exoplore.analysis.severity_bins import bin_table, budget_iteration, budget_reached, plot_severity_bins
 from exoplore.apps.cli import task_overrides
 from exoplore.apps.common import run_dir
 from exoplore.apps.report_tables import (
@@ -333,8 +333,8 @@ def add_severity_bins(
         edges = make_pathology(OmegaConf.to_container(r.config.pathology)).sampler.edges.numpy()
         table = bin_table(scalars, edges)
         label = job_label(r, keys)
-        reached = budget_reached(table)
-        rows += [{"job": label, **row, "budget_reached": reached} for row in table]
+        reached, since = budget_reached(table), budget_iteration(scalars, edges)
+        rows += [{"job": label, **row, "budget_reached": reached, "budget_iteration": since} for row in table]
         if figures:
             png = out / "severity_bins" / f"{safe_name(label)}.png"
             files[f"severity_bins:{label}"] = str(plot_severity_bins(scalars, edges, png, title=label))

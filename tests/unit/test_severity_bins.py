@@ -8,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from exoplore.analysis.severity_bins import bin_series, bin_table, budget_reached, long_since
+from exoplore.analysis.severity_bins import (
+    bin_series,
+    bin_table,
+    budget_iteration,
+    budget_reached,
+    long_since,
+)
 from exoplore.apps.report import build_report
 from tests.helpers import make_job, read_rows, write_multirun
 
@@ -65,6 +71,18 @@ def test_bin_table_window_means_and_budget_rule():
         bin_table(scalars, np.array([0.5, 0.6, 0.8, 1.0]))
 
 
+def test_budget_iteration_is_where_the_rule_starts_to_hold_for_good():
+    """By hand (window 10): up to 29 the window before still holds bin 0's early 0.7 (drift >= 0.02);
+    at 30 both windows are at 0.4 and both bins' last-window lengths (15 s, 11.7 s) are >= 10 s."""
+    edges = np.array([0.5, 0.75, 1.0])
+    assert budget_iteration(two_bin_run(), edges) == 30
+    # a bin that falls below the floor at the end: the rule does not hold now, so no budget yet
+    late = two_bin_run()
+    late["pathology/bin_len/1"] = series([12.0] * 30 + [5.0] * 10)
+    assert math.isnan(budget_iteration(late, edges))
+    assert math.isnan(budget_iteration({"train/reward": series([1.0])}, edges))
+
+
 def test_report_writes_a_severity_bin_row_per_bin_and_a_figure(tmp_path):
     sweep = tmp_path / "train"
     sweep.mkdir()
@@ -79,5 +97,5 @@ def test_report_writes_a_severity_bin_row_per_bin_and_a_figure(tmp_path):
     rows = read_rows(tmp_path / "report" / "severity_bins.csv")
     bins = [(float(r["severity_low"]), float(r["severity_high"])) for r in rows]
     assert bins == [(0.55, 0.775), (0.775, 1.0)]
-    assert all(r["budget_reached"] == "True" for r in rows)
+    assert all(r["budget_reached"] == "True" and float(r["budget_iteration"]) == 30 for r in rows)
     assert (tmp_path / "report" / "severity_bins").is_dir() and "severity_bins" in doc["files"]
