@@ -84,13 +84,12 @@ def training_data(args) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.nda
             f"--n {args.n} is not allowed with --dataset: 1 .. {split} (the design's "
             f"{data.spec.n_samples} samples minus the {args.test_n} test samples)"
         )
-    index, x, y = data.columns["index"], data.inputs(), data.cot
-    train, test = index < args.n, index >= split
+    head, test = data.first(args.n), data.columns["index"] >= split
     if not test.any():
         raise SystemExit(
             f"--dataset {args.dataset}: none of its last {args.test_n} design samples is simulated yet"
         )
-    return data.input_names, x[train], y[train], x[test], y[test]
+    return data.input_names, head.inputs(), head.cot, data.inputs()[test], data.cot[test]
 
 
 def rmse_key(args) -> str:
