@@ -16,7 +16,7 @@ body it trained in), each of the 15 sims required to walk the 20 s; speed and he
 reported, not required (a pathology changes the gait).
 
     python benchmarks/walker_acceptance.py [--generator models/healthy_noexo/generator.pt]
-    python benchmarks/walker_acceptance.py --generator models/training/pathology_crouch/generator.pt
+    python benchmarks/walker_acceptance.py --generator models/pathology_crouch/generator.pt
 """
 
 from __future__ import annotations

@@ -3,10 +3,13 @@ window given) of the csv logger's scalars.
 
     python tools/training_summary.py RUN_DIR [--upto N] [--window 10]
     python tools/training_summary.py outputs/experiments/hei_finetune/train/hei_seed0 --upto 200
+    python tools/training_summary.py outputs/experiments/pathology_finetune/train/crouch_seed0 --upto 300
 
 Reads ``RUN_DIR/logs/scalars/<group>/<name>.csv`` (rows ``iteration,value``, logger=csv) and
 prints one Markdown table row per metric below, first window against last (``--upto N``: the last
-window ends at iteration N, for a run that went on past its budget).
+window ends at iteration N, for a run that went on past its budget). A pathological training with
+the adaptive severity sampler gets a second table: per severity bin, its mean episode length and
+draw probability over the last window (exoplore/analysis/severity_bins.py, as report.py).
 """
 
 from __future__ import annotations
@@ -14,6 +17,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from omegaconf import OmegaConf
+
+from exoplore.analysis.severity_bins import LENGTH, bin_table
 from exoplore.apps.sweeps import read_scalars  # the csv logger's reader, as report.py uses
 
 METRICS = {  # scalar -> (what a card calls it, unit)
@@ -63,6 +69,23 @@ def main() -> None:
         a, b = (window_mean(series[name], lo, hi, weights) for lo, hi in ((1, w), (end - w + 1, end)))
         u = f" {unit}" if unit else ""
         print(f"| {label} | {a:.3g}{u} | {b:.3g}{u} |")
+    print_severity_bins(args.run_dir, logged, end, w)
+
+
+def print_severity_bins(run_dir: Path, logged: dict, end: int, window: int) -> None:
+    """The sampler's per-bin table over the window ending at ``end`` (nothing for a healthy run)."""
+    if not any(k.startswith(f"{LENGTH}/") for k in logged):
+        return
+    from exoplore.pathology import make_pathology
+
+    config = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    edges = make_pathology(OmegaConf.to_container(config.pathology)).sampler.edges.numpy()
+    rows = bin_table({k: v[v[:, 0] <= end] for k, v in logged.items()}, edges, window)
+    print(f"\n| severity bin ({config.pathology.name}) | mean episode length | draw probability |")
+    print("|---|---|---|")
+    for r in rows:
+        low, high = r["severity_low"], r["severity_high"]
+        print(f"| {low:.3g}-{high:.3g} | {r['episode_length_s']:.1f} s | {r['probability']:.3f} |")
 
 
 if __name__ == "__main__":

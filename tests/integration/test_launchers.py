@@ -454,6 +454,24 @@ def test_bad_flags_fail_with_a_message(args, message):
     assert res.returncode == 2 and message in res.stderr and res.stdout == ""
 
 
+@pytest.mark.parametrize(
+    "iteration,message",
+    [("3a", "ITERATION='3a' is not allowed; need a whole number"), ("7", "no ckpt_7.pt under")],
+)
+def test_pathology_budget_probe_refuses_bad_iterations(tmp_path, iteration, message):
+    run = tmp_path / "train" / "crouch_seed0"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "overrides.yaml").write_text("- pathology=crouch\n- iterations=600\n")
+    res = subprocess.run(
+        ["bash", "tools/pathology_budget_probe.sh", str(run), iteration],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert res.returncode == 2 and message in res.stderr and res.stdout == ""
+
+
 def test_help_lists_the_common_flags():
     res = subprocess.run(
         ["bash", "launchers/mee_search.sh", "--help"], cwd=ROOT, capture_output=True, text=True, timeout=30

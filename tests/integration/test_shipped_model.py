@@ -107,3 +107,38 @@ def test_every_shipped_file_stores_its_config_under_todays_keys(path):
         stored = read_checkpoint(path)[0]["config"]
     assert "mirror_mcn" in OmegaConf.create(stored).env  # trained before it was the default: false
     train_config(stored)
+
+
+# The pathology study (docs/training.md sec. 9.2): one fine-tune of healthy_gems per preset, the
+# same budget each; the training state at the budget beside it in models/training/pathology.
+PATHOLOGY = sorted((ROOT / "models").glob("pathology_*"))
+
+
+def test_the_pathology_study_ships_generators():
+    assert PATHOLOGY, "no models/pathology_* generator"
+
+
+@pytest.mark.parametrize("model", PATHOLOGY, ids=lambda p: p.name)
+def test_pathology_generators_share_source_and_budget_and_match_their_cards(model):
+    gen = load_generator(model / "generator.pt")
+    cfg = OmegaConf.create(gen.meta["config"])
+    preset = model.name.removeprefix("pathology_").removesuffix("_nohei")
+    assert cfg.pathology.name == preset and cfg.pathology.sampling == "adaptive"
+    assert cfg.exo.enabled and cfg.assist.name == "none"
+    assert cfg.reward.terms.hei.name == ("none" if model.name.endswith("_nohei") else "hei")
+    source = read_checkpoint(GEMS / "resume" / "ckpt_450.pt")[0]  # all start from the r_HEI generator
+    assert gen.meta["init_from"]["iteration"] == source["iteration"]
+    assert gen.meta["init_from"]["frames"] == source["frames"]
+    first = load_generator(PATHOLOGY[0] / "generator.pt")
+    assert gen.meta["iteration"] == first.meta["iteration"]  # one budget for every preset
+    numbers = card_numbers(model)
+    assert int(gen.meta["iteration"]) in numbers and int(gen.meta["frames"]) in numbers
+    states = ROOT / "models" / "training" / "pathology"
+    (ckpt,) = (states / model.name.removeprefix("pathology_")).glob("*.pt")
+    state, step = read_checkpoint(ckpt)
+    assert step == gen.meta["iteration"] and state["frames"] == gen.meta["frames"]
+    acceptance = json.loads((model / "acceptance.json").read_text())
+    assert acceptance["iteration"] == gen.meta["iteration"]
+    assert sorted(map(float, acceptance["walking_per_severity"])) == sorted(
+        {float(cfg.pathology.severity[0]), float(cfg.pathology.severity[1]), sum(cfg.pathology.severity) / 2}
+    )
