@@ -9,7 +9,8 @@
    already holds a manifest -- checked against the design and resumed, so a killed run finishes
    with the same command plus ``dataset_dir=...`` and ends with exactly ``n_samples`` samples;
    one writer at a time holds it and the run dir (exoplore/apps/runlock.py);
-3. the missing indices in batches of ``env.num_envs``: one deterministic batched rollout each
+3. the missing indices in batches of ``env.num_envs`` (regrouped by duration, :func:`batch_order`):
+   one deterministic batched rollout each
    (:func:`exoplore.rollout.runner.rollout` on one env built once), CoT per sample per kg
    (``GaitMeasures.cot_per_kg``; NaN for a fall / too few cycles / no progress) in the unit of
    the simulation's metabolic model (J/kg/m for a physical one, "<model> units/kg/m" otherwise;
@@ -80,6 +81,11 @@ SAMPLER_META = "sampler.json"
 SUMMARY = "summary.json"
 DATASET_SUMMARY = "sample_summary.json"
 SPEED_COLUMNS = ("commanded", "measured")
+# A batch steps every sim until its longest sample ends (the slowest cadence), so samples of similar
+# duration share a batch: windows of this many batches are sorted by duration. 1.30x fewer simulated
+# seconds on the paper box (1.36x if the whole dataset were sorted), while a dataset cut short
+# stays a fair subsample: at most one window is missing a part of its durations.
+SORT_WINDOW_BATCHES = 8
 
 
 @dataclass
@@ -379,6 +385,18 @@ def run_sampling(
     return summary
 
 
+def batch_order(todo: np.ndarray, durations: np.ndarray, batch: int) -> np.ndarray:
+    """``todo`` reordered so that each run of ``batch`` indices holds samples of similar duration:
+    consecutive windows of ``SORT_WINDOW_BATCHES`` batches, each sorted longest first (stable).
+    ``durations[i]`` is the duration of ``todo[i]``; the set of indices in a window is unchanged."""
+    window = batch * SORT_WINDOW_BATCHES
+    parts = [
+        todo[lo : lo + window][np.argsort(-durations[lo : lo + window], kind="stable")]
+        for lo in range(0, todo.size, window)
+    ]
+    return np.concatenate(parts) if parts else todo
+
+
 def simulate(
     cfg: DictConfig,
     plan: SamplingPlan,
@@ -397,10 +415,9 @@ def simulate(
     rollout_fn = rollout_fn or rollout
     generator, sim, spec, dataset_dir = plan.generator, plan.sim, plan.spec, plan.dataset_dir
     options = RolloutOptions.from_config(cfg.rollout)
-    cadence = writer.inputs(todo)["cadence_ratio"]
-    env = build_env(
-        generator, sim, min(int(sim.env.num_envs), todo.size), float(options.durations(cadence).max()) + 1.0
-    )
+    durations = options.durations(writer.inputs(todo)["cadence_ratio"])
+    env = build_env(generator, sim, min(int(sim.env.num_envs), todo.size), float(durations.max()) + 1.0)
+    todo = batch_order(todo, durations, env.num_envs)
     substeps = round(env.sim.dt_control / env.sim.model.opt.timestep)
     bar = tqdm(
         total=spec.n_samples,

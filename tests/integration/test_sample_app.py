@@ -187,6 +187,36 @@ def test_cot_rows_land_on_their_index_and_failures_are_counted_by_reason(generat
     assert dataset_cot_unit(tmp_path / "ds") == stored["cot_unit"]  # what optimize.py and study.py report
 
 
+def test_batches_group_similar_durations_and_rows_still_land_on_their_index(generator_path, tmp_path):
+    n, batch = 40, 4  # one window of SORT_WINDOW_BATCHES = 8 batches holds 32 samples, then 8 more
+    seen = []
+
+    def recording(generator, cfg, samples, **kw):
+        seen.append(np.asarray(samples["cadence_ratio"]))
+        return fake_rollout(generator, cfg, samples, **kw)
+
+    overrides = [o for o in TINY if not o.startswith("rollout.duration_s")]  # durations follow cadence
+    cfg = compose_sample(
+        [f"generator={generator_path}", f"n_samples={n}", *overrides, f"env.num_envs={batch}"]
+    )
+    cfg.dataset_dir = str(tmp_path / "ds")
+    app.run_sampling(cfg, tmp_path / "run", rollout_fn=recording)
+    cadence = latin_hypercube(DEFAULT_BOUNDS, n, 42)[:, 1]
+    # by hand: the first 32 design rows sorted by cadence (slowest = longest first), 4 per batch
+    first = np.sort(cadence[:32])
+    np.testing.assert_allclose(np.concatenate(seen[:8]), first)
+    np.testing.assert_allclose(np.concatenate(seen[8:]), np.sort(cadence[32:]))
+    _check_exact(tmp_path / "ds", n)  # every row still carries its own design inputs
+
+
+def test_batch_order_lowers_the_simulated_time():
+    # durations 1, 3, 2, 4 s in batches of 2: in order {1, 3}, {2, 4} cost 2 x 3 + 2 x 4 = 14 sim-s;
+    # sorted {4, 3}, {2, 1} cost 2 x 4 + 2 x 2 = 12
+    order = app.batch_order(np.array([10, 11, 12, 13]), np.array([1.0, 3.0, 2.0, 4.0]), 2)
+    assert order.tolist() == [13, 11, 12, 10]
+    assert app.batch_order(np.array([], dtype=int), np.array([]), 2).size == 0
+
+
 def test_a_status_file_without_its_shard_is_ignored(generator_path, tmp_path):
     cfg = compose_sample([f"generator={generator_path}", "n_samples=8", *TINY, f"dataset_dir={tmp_path}"])
     app.run_sampling(cfg, tmp_path / "run", rollout_fn=fake_rollout)
