@@ -332,9 +332,7 @@ def add_severity_bins(
             continue
         edges = make_pathology(OmegaConf.to_container(r.config.pathology)).sampler.edges.numpy()
         table = bin_table(scalars, edges)
-        label = (
-            job_label(r, keys) if keys else (r.path.name if r.job in ("", ".") else r.job)
-        )  # a run dir itself
+        label = job_label(r, keys) if keys else r.job
         reached, since = budget_reached(table), budget_iteration(scalars, edges)
         rows += [{"job": label, **row, "budget_reached": reached, "budget_iteration": since} for row in table]
         if figures:

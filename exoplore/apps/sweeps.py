@@ -47,7 +47,7 @@ STATUSES = ("ok", "failed", "missing", "interrupted")
 @dataclass
 class JobRecord:
     sweep: Path
-    job: str  # job directory name ("" for a missing job)
+    job: str  # job directory relative to the sweep (a run dir given as the sweep: its own name; "" missing)
     num: int | None
     overrides: list[str]
     status: str
@@ -134,7 +134,7 @@ def read_job(sweep_dir: Path, job: Path) -> JobRecord:
     status, error = _job_status(job) if bad_config is None else ("failed", bad_config)
     return JobRecord(
         sweep=sweep_dir,
-        job=str(job.relative_to(sweep_dir)),
+        job=job.name if job == sweep_dir else str(job.relative_to(sweep_dir)),  # not "."
         num=None if num is None else int(num),
         overrides=[str(o) for o in overrides],
         status=status,

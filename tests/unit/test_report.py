@@ -121,6 +121,15 @@ def test_summary_table_final_metrics_and_pws_selection(mee_sweep, tmp_path):
     assert "optimum_table" in doc["skipped"] and "hei_vs_speed" in doc["skipped"]
 
 
+def test_a_run_dir_given_as_the_sweep_is_named_by_itself(tmp_path):
+    """``report.py sweeps=[<one run dir>]``: the job is the run dir, named by its own name (not ".")."""
+    run = make_job(tmp_path, "crouch_seed0", 0, ["pathology=crouch"], {"seed": 0}, {}, {"status": "ok"})
+    (rec,) = gather(run)
+    assert rec.job == "crouch_seed0" and rec.path == run and rec.status == "ok"
+    (nested,) = gather(tmp_path)  # the same job seen from its parent sweep
+    assert nested.job == "crouch_seed0"
+
+
 def test_scalars_skip_a_cut_line_and_nested_names(tmp_path):
     job = tmp_path / "job"
     write_scalar(job, "mcn/loss_imr", [(1, 0.5), (2, 0.25)])
