@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The published results (docs/results.md) from the shipped generators, every figure by one command:
 #   launchers/results.sh [--quick] [--stages pws,validate,...] [--dry-run]
-#   RESULTS_SAMPLES=20000 RESULTS_CYCLES=5,10 launchers/results.sh --stages sample,optimize,publish
-#     (a bigger dataset with the paper's cycle filter: skip 5 cycles, keep 10; the default here is
-#     1,536 samples skipping 2 s and 2 cycles, keeping 5, to fit a 2-core session)
+#   RESULTS_SAMPLES=20000 launchers/results.sh --stages sample,optimize,publish
+#     (a bigger dataset; the default is 5,000 LHS samples in the paper's box, delay 0-0.5 s, with the
+#     paper's cycle filter: skip 3 s and 5 cycles, keep 10 -- ~2.6 h on one core, resumable;
+#     RESULTS_SAMPLE_CYCLES=2,5 RESULTS_DELAY_MAX=0.2 gives the shorter form of 2026-12-21)
 #   RESULTS_CYCLES=5,10 RESULTS_HEI_PHASES=0.0,0.2,0.4,0.6,0.8 launchers/results.sh --stages hei_response,...
 #     (the HEI response with the paper's cycle filter from 5 start phases; default: 2,5 and 2 phases)
 # Stages (single local runs but exo_grid; outputs under outputs/experiments/results/<stage>):
@@ -33,9 +34,9 @@
 #   hei_response_report  report.py on hei_response: hei_response.png|csv, hei_response_folds.csv|md
 #              (fold changes 0.05 -> 0.25 s and 0.15 -> 0.25 s), hei_response_paper.csv|md (beside
 #              the paper's numbers), hei_response.md
-#   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay), delay
-#              0-0.2 s (RESULTS_DELAY_MAX; the paper's box goes to 0.5 s, where this generator's
-#              assistance only costs: docs/results.md sec. 4)
+#   sample     LHS CoT dataset of models/healthy_gems over (stride, cadence, kappa, delay) in the
+#              paper's box (delay 0-0.5 s: RESULTS_DELAY_MAX), RESULTS_SAMPLES (5,000) rollouts with
+#              the cycle filter of RESULTS_SAMPLE_CYCLES (5,10: the paper's)
 #   optimize   surrogate fit and the optimal (kappa, delay) at 16 speeds, the surrogate checked
 #              against the exo_grid and exo_gaits landscapes (surrogate_vs_direct.png)
 #   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
@@ -53,16 +54,21 @@ GEMS=models/healthy_gems/generator.pt
 HEI_ABLATION="$GEMS,models/ablation_assist/generator.pt,models/ablation_none/generator.pt"
 GRID=('grid.stride_ratio=[0.7,0.85,1.0,1.15,1.3]' 'grid.cadence_ratio=[0.75,0.9,1.0,1.15,1.3]')
 JOULES=('groups_from_app=[mee]' mee=umberger2010)
-N_SAMPLES="${RESULTS_SAMPLES:-1536}"
-DELAY_MAX="${RESULTS_DELAY_MAX:-0.2}"
+N_SAMPLES="${RESULTS_SAMPLES:-5000}"
+DELAY_MAX="${RESULTS_DELAY_MAX:-0.5}"
 [[ "$DELAY_MAX" =~ ^[0-9]*\.?[0-9]+$ ]] || die "RESULTS_DELAY_MAX='$DELAY_MAX' is not allowed; need seconds like 0.2"
-CYCLES="${RESULTS_CYCLES:-2,5}"
-[[ "$CYCLES" =~ ^[0-9]+,[1-9][0-9]*$ ]] || die "RESULTS_CYCLES='$CYCLES' is not allowed; need SKIP,KEEP like 5,10"
-SKIP_TIME=2.0
-[[ "$CYCLES" == 5,10 ]] && SKIP_TIME=3.0  # the paper's filter also drops the first 3 s
-SAMPLE=("rollout.skip_time=$SKIP_TIME" "rollout.skip_cycles=${CYCLES%,*}" "rollout.n_cycles=${CYCLES#*,}"
-        rollout.extra_cycles=1)
-HEI_WINDOW=("${SAMPLE[@]}")
+SAMPLE_CYCLES="${RESULTS_SAMPLE_CYCLES:-5,10}" CYCLES="${RESULTS_CYCLES:-2,5}"
+for v in RESULTS_SAMPLE_CYCLES=$SAMPLE_CYCLES RESULTS_CYCLES=$CYCLES; do
+    [[ "${v#*=}" =~ ^[0-9]+,[1-9][0-9]*$ ]] || die "${v%%=*}='${v#*=}' is not allowed; need SKIP,KEEP like 5,10"
+done
+# window SKIP,KEEP: the rollout.* cycle filter (the paper's 5,10 also drops the first 3 s)
+window() {
+    local skip_time=2.0
+    [[ "$1" == 5,10 ]] && skip_time=3.0
+    echo "rollout.skip_time=$skip_time rollout.skip_cycles=${1%,*} rollout.n_cycles=${1#*,} rollout.extra_cycles=1"
+}
+read -r -a SAMPLE <<<"$(window "$SAMPLE_CYCLES")"
+read -r -a HEI_WINDOW <<<"$(window "$CYCLES")"
 [[ "$CYCLES" == 5,10 ]] && HEI_WINDOW=()  # rollout.py's own window: the paper's (RolloutOptionsConfig, exoplore/apps/generator.py)
 BOX=("bounds.delay=[0,$DELAY_MAX]")
 FIT=()

@@ -557,7 +557,9 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
     free = overrides_of(stages["optimize_free"])
     assert optimize["dataset.path"] == sample["dataset_dir"] == free["dataset.path"]
     assert free["lambda_1"] == "0"
-    assert sample["bounds.delay"] == "[0,0.2]"  # where this generator's assistance is (docs/results.md)
+    # the paper's box and, but in --quick, its size (5,000) and cycle filter (keep 10)
+    assert sample["bounds.delay"] == "[0,0.5]" and sample["rollout.n_cycles"] == ("3" if flags else "10")
+    assert sample["n_samples"] == ("64" if flags else "5000")
     gaits = overrides_of(stages["exo_gaits"])
     gait_samples = compose_job("rollout.py", expand(stages["exo_gaits"])[0]).samples
     assert int(gaits["env.num_envs"]) == len(gait_samples) == (8 if flags else 36)
