@@ -75,9 +75,10 @@ def card(run: Path, iteration: int, generator: Path, acceptance: Path, window: i
     lines = [
         f"# {generator.parent.name}: the pathology study's {preset} generator (GEMS exo, reward {reward})",
         "",
-        f"A fine-tune of `{repo_path(source['path'])}` with `pathology={preset}` (severity drawn per episode over [{low:g}, {high:g}] by the adaptive "
-        "sampler), the pathology study's workstation form (docs/training.md sec. 9.2: one budget for "
-        "every preset, a departure from the paper's training from scratch with four seeds).",
+        f"A fine-tune of `{repo_path(source['path'])}` with `pathology={preset}` (severity drawn per "
+        f"episode over [{low:g}, {high:g}] by the adaptive sampler), the pathology study's "
+        "workstation form (docs/training.md sec. 9.2: one budget for every preset, a departure from "
+        "the paper's training from scratch with four seeds).",
         "",
         "| item | value |",
         "|---|---|",
@@ -86,7 +87,8 @@ def card(run: Path, iteration: int, generator: Path, acceptance: Path, window: i
         f"schedule clock {source['schedule_offset']} carried over |",
         f"| iterations | {iteration} |",
         f"| control steps | {int(meta['frames']):,} |",
-        f"| training wall time | {collect + learn:,.0f} s of collect + learn ({collect:,.0f} + {learn:,.0f}) |",
+        f"| training wall time | {collect + learn:,.0f} s of collect + learn "
+        f"({collect:,.0f} + {learn:,.0f}) |",
         f"| files | `generator.pt` (sha256 {sha[:8]}...); `acceptance.json`; the training state at "
         f"{iteration}: `models/training/pathology/{generator.parent.name.removeprefix('pathology_')}/"
         f"ckpt_{iteration}.pt` |",
