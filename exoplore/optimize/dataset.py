@@ -308,6 +308,7 @@ class CoTDataset:
     n_missing: int = 0
     n_nan_dropped: int = 0
     n_duplicates: int = 0
+    dropped_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # the NaN rows'
 
     def __len__(self) -> int:
         return int(self.columns[COT].size)
@@ -331,7 +332,14 @@ class CoTDataset:
                 f"first={n!r} is not allowed; allowed: 1 .. {self.spec.n_samples} (the design's size)"
             )
         keep = self.columns[INDEX] < n
-        return replace(self, columns={k: v[keep] for k, v in self.columns.items()})
+        n_dropped = int((self.dropped_index < n).sum())
+        return replace(
+            self,
+            columns={k: v[keep] for k, v in self.columns.items()},
+            n_nan_dropped=n_dropped,  # the counts of the subset, not of the whole dataset
+            n_missing=n - int(keep.sum()) - n_dropped,
+            dropped_index=self.dropped_index[self.dropped_index < n],
+        )
 
     @property
     def typical_cot(self) -> float:
@@ -431,6 +439,7 @@ def load_dataset(shard_dir: str | Path) -> CoTDataset:
             shard_dir,
             per_col,
         )
+    dropped_index = cols[INDEX][bad]
     cols = {k: v[~bad] for k, v in cols.items()}
     n_missing = spec.n_samples - int(first.sum())
     if n_missing:
@@ -440,7 +449,7 @@ def load_dataset(shard_dir: str | Path) -> CoTDataset:
             n_missing,
             spec.n_samples,
         )
-    return CoTDataset(spec.input_names, cols, spec, n_missing, n_bad, n_dup)
+    return CoTDataset(spec.input_names, cols, spec, n_missing, n_bad, n_dup, dropped_index)
 
 
 STATUS_GLOB = "status-*.npz"

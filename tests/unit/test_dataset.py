@@ -169,6 +169,22 @@ def test_first_keeps_the_design_prefix_and_refuses_beyond_the_design(tmp_path):
             data.first(bad)
 
 
+def test_first_counts_the_failed_and_missing_samples_of_the_prefix(tmp_path):
+    """The subset's n_nan_dropped / n_missing are its own: here, of samples 0..9 of a 30-sample
+    design, 0..7 simulated and 2 and 5 failed: 6 rows, 2 failed, 2 (8, 9) not simulated yet."""
+    writer = CoTShardWriter(tmp_path, DatasetSpec(n_samples=30))
+    index = np.concatenate([np.arange(8), [20, 21]])  # 20: a failure outside the prefix
+    cols = writer.inputs(index)
+    cot = fake_cot(cols)
+    cot[np.isin(index, [2, 5, 20])] = np.nan
+    writer.write(index, {**cols, "cot": cot})
+    data = load_dataset(tmp_path)
+    assert (len(data), data.n_nan_dropped, data.n_missing) == (7, 3, 20)
+    head = data.first(10)
+    assert head.columns["index"].tolist() == [0, 1, 3, 4, 6, 7]
+    assert (head.n_nan_dropped, head.n_missing) == (2, 2)
+
+
 def test_walked_speed_is_measured_over_commanded_of_the_fitted_rows(tmp_path):
     """optimize.py's walked_over_commanded_speed: status files' measured speed over stride x cadence
     x 1.34 / 1.1, over the rows that were fitted (a failed sample's NaN left out)."""
