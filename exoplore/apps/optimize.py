@@ -256,19 +256,28 @@ def log_dataset(data: CoTDataset, path: Any) -> None:
     )
 
 
-def walked_speed(data: CoTDataset, path: Any) -> dict[str, float] | None:
-    """The rollouts' measured speed over their commanded one (stride x cadence ratios), over the
-    fitted rows: median and 10th / 90th percentiles. The optimiser's speeds are commanded ones, so a
-    generator that walks faster than told shifts every optimum to a faster walk (docs/results.md
-    sec. 3). None without sample.py's status files (a synthetic or older dataset)."""
+def measured_speeds(data: CoTDataset, path: Any) -> np.ndarray | None:
+    """The rollouts' measured speed per fitted row (m/s; NaN where a status file has none), or None
+    without sample.py's status files (a synthetic or older dataset)."""
     from exoplore.optimize.dataset import read_status
-    from exoplore.optimize.speed import target_speed
 
     status = read_status(path) if path != "synthetic" else None
     if status is None or "measured_speed" not in status:
         return None
     measured = dict(zip(status["index"].tolist(), status["measured_speed"].tolist(), strict=True))
-    walked = np.array([measured.get(int(i), np.nan) for i in data.columns["index"]])
+    return np.array([measured.get(int(i), np.nan) for i in data.columns["index"]])
+
+
+def walked_speed(data: CoTDataset, path: Any) -> dict[str, float] | None:
+    """The rollouts' measured speed over their commanded one (stride x cadence ratios), over the
+    fitted rows: median and 10th / 90th percentiles. The optimiser's speeds are commanded ones, so a
+    generator that walks faster than told shifts every optimum to a faster walk (docs/results.md
+    sec. 3). None without sample.py's status files (a synthetic or older dataset)."""
+    from exoplore.optimize.speed import target_speed
+
+    walked = measured_speeds(data, path)
+    if walked is None:
+        return None
     ratio = walked / target_speed(data.columns["stride_ratio"], data.columns["cadence_ratio"])
     ratio = ratio[np.isfinite(ratio)]
     if not ratio.size:
@@ -280,28 +289,45 @@ def walked_speed(data: CoTDataset, path: Any) -> dict[str, float] | None:
 RAW_EFFECT_BINS = 4  # delay bins of the surrogate-free exo-effect check
 
 
-def raw_exo_effect(data: CoTDataset, out_dir: Path) -> list[dict[str, float]]:
+def raw_exo_effect(
+    data: CoTDataset, out_dir: Path, measured: np.ndarray | None = None
+) -> list[dict[str, float]]:
     """The exo's effect per delay bin straight from the samples (exoplore/optimize/raw_effect.py),
     written to ``raw_exo_effect.csv`` and logged: what the surrogate's (kappa, delay) slopes
-    should agree with."""
+    should agree with. With the rollouts' ``measured`` speeds (per row), the same fit of the speed
+    walked over the commanded one (``speed_change_pct``) and of CoT x measured speed, the metabolic
+    power per kg (``power_change_pct``): a CoT per metre falls when the walker goes faster, so
+    these say how much of a CoT change is a speed change (docs/results.md sec. 3b)."""
     from exoplore.optimize.lhs import Box
     from exoplore.optimize.raw_effect import exo_effect_by_delay
+    from exoplore.optimize.speed import target_speed
     from exoplore.tables import write_rows
 
     box = Box.from_mapping(data.spec.bounds)
     lo, hi = box.interval("delay")
-    rows = exo_effect_by_delay(
-        data.columns, np.linspace(lo, hi, RAW_EFFECT_BINS + 1), box.interval("kappa")[1]
-    )
+    edges, kappa_max = np.linspace(lo, hi, RAW_EFFECT_BINS + 1), box.interval("kappa")[1]
+    rows = exo_effect_by_delay(data.columns, edges, kappa_max)
+    if measured is not None:
+        commanded = target_speed(data.columns["stride_ratio"], data.columns["cadence_ratio"])
+        for name, values in (("speed", measured / commanded), ("power", data.cot * measured)):
+            other = exo_effect_by_delay(
+                {**data.columns, "cot": values}, edges, kappa_max
+            )  # NaN rows left out
+            for row, o in zip(rows, other, strict=True):
+                row[f"{name}_change_pct"], row[f"{name}_change_se_pct"] = o["change_pct"], o["change_se_pct"]
     write_rows(out_dir / "raw_exo_effect.csv", rows)
     for r in rows:
         log.info(
-            "raw data, delay [%.3g, %.3g) s (%d samples): CoT %+.1f +- %.1f %% (2 SE) at the full gain",
+            "raw data, delay [%.3g, %.3g) s (%d samples): CoT %+.1f +- %.1f %% (2 SE) at the full gain%s",
             r["delay_lo"],
             r["delay_hi"],
             r["n"],
             r["change_pct"],
             2 * r["change_se_pct"],
+            ""
+            if "speed_change_pct" not in r
+            else f"; walked speed {r['speed_change_pct']:+.1f} %, metabolic power "
+            f"{r['power_change_pct']:+.1f} %",
         )
     return rows
 
@@ -396,7 +422,7 @@ def run_optimize(cfg: Mapping, out_dir: str | Path, checked: Checked | None = No
         except ValueError as err:
             raise ConfigError(str(err)) from None
     log_dataset(data, cfg["dataset"]["path"])
-    raw_effect = raw_exo_effect(data, out_dir)
+    raw_effect = raw_exo_effect(data, out_dir, measured_speeds(data, cfg["dataset"]["path"]))
     walked = walked_speed(data, cfg["dataset"]["path"])
     if walked is not None:
         log.info(

@@ -56,3 +56,25 @@ def test_a_bin_without_samples_is_nan_and_bad_inputs_are_refused():
         exo_effect_by_delay(data, EDGES, kappa_max=0.0)
     with pytest.raises(ValueError, match="no column"):
         exo_effect_by_delay({"kappa": data["kappa"]}, EDGES, kappa_max=21.0)
+
+
+def test_optimize_splits_a_cot_change_into_walked_speed_and_metabolic_power(tmp_path):
+    """optimize.py's raw_exo_effect with measured speeds: a walker whose assistance only makes it
+    walk faster at the same power (speed x 1.1 at the full gain, power unchanged) shows a CoT change
+    of 1 / 1.1 - 1 = -9.1%, a speed change of +10% and a power change of 0 in every bin."""
+    from exoplore.apps.optimize import raw_exo_effect
+    from exoplore.optimize.dataset import CoTDataset, DatasetSpec
+    from exoplore.optimize.speed import target_speed
+
+    cols = dataset(noise=0.0)  # its gait and exo inputs; the CoT is replaced below
+    measured = target_speed(cols["stride_ratio"], cols["cadence_ratio"]) * 1.1 ** (cols["kappa"] / 21)
+    power = np.exp(-3.5 + 0.8 * (cols["stride_ratio"] - 1.0) ** 2)  # depends on the gait only
+    cols["cot"], cols["index"] = power / measured, np.arange(power.size)  # CoT = power / speed
+    spec = DatasetSpec(n_samples=power.size, bounds={"kappa": [0.0, 21.0], "delay": [0.0, 0.2]})
+    data = CoTDataset(("stride_ratio", "cadence_ratio", "kappa", "delay"), cols, spec)
+    rows = raw_exo_effect(data, tmp_path, measured)
+    for r in rows:
+        assert r["change_pct"] == pytest.approx(100 * (1 / 1.1 - 1), abs=0.3)
+        assert r["speed_change_pct"] == pytest.approx(10.0, abs=0.3)
+        assert r["power_change_pct"] == pytest.approx(0.0, abs=0.3)
+    assert (tmp_path / "raw_exo_effect.csv").read_text().splitlines()[0].count("power_change_pct") == 1
