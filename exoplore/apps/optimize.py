@@ -77,9 +77,15 @@ class DatasetSchema:
     # fit on design samples 0 .. first-1 only (a dataset-size ablation from one design; of an LHS
     # design a random subset, not itself a Latin hypercube); null: every sample
     first: int | None = None
+    # drop rollouts that walked less than this fraction of their commanded speed (status files'
+    # measured speed): a walker shuffling in place has a CoT per metre tens of times the median,
+    # a stall rather than a gait (docs/results.md sec. 4); null or 0: keep every valid rollout
+    min_walked_ratio: float | None = 0.5
 
     def __post_init__(self) -> None:
         check(self.first is None or self.first >= 1, "dataset.first", self.first, "null or an integer >= 1")
+        ratio = self.min_walked_ratio
+        check(ratio is None or 0 <= ratio < 1, "dataset.min_walked_ratio", ratio, "null or in [0, 1)")
 
 
 @dataclass
@@ -215,6 +221,7 @@ def check_inputs(cfg: Mapping) -> Checked:
             data = data.first(int(first))
         except ValueError as err:
             raise ConfigError(f"dataset.{err}") from None
+    data = drop_stalled(data, path, cfg["dataset"].get("min_walked_ratio"))
     check_dataset(data, path, speeds, cfg, fit_cfg)
     return Checked(speeds, fit_cfg, data)
 
@@ -225,6 +232,33 @@ def check_app(cfg: DictConfig) -> Checked:
     checked = check_inputs(settings)
     checked.settings = settings
     return checked
+
+
+def drop_stalled(data: CoTDataset, path: Any, min_ratio: float | None) -> CoTDataset:
+    """``data`` without the rows whose measured speed is below ``min_ratio`` x the commanded one
+    (counted as failed, logged); unchanged without a ratio or without sample.py's status files."""
+    from dataclasses import replace
+
+    from exoplore.optimize.speed import target_speed
+
+    walked = measured_speeds(data, path) if min_ratio else None
+    if walked is None:
+        return data
+    commanded = target_speed(data.columns["stride_ratio"], data.columns["cadence_ratio"])
+    stalled = walked < min_ratio * commanded  # NaN (no measured speed): kept
+    if stalled.any():
+        log.warning(
+            "dropped %d of %d rollout(s) that walked < %g x their commanded speed (dataset.min_walked_ratio)",
+            int(stalled.sum()),
+            stalled.size,
+            min_ratio,
+        )
+    return replace(
+        data,
+        columns={k: v[~stalled] for k, v in data.columns.items()},
+        n_nan_dropped=data.n_nan_dropped + int(stalled.sum()),
+        dropped_index=np.sort(np.concatenate([data.dropped_index, data.columns["index"][stalled]])),
+    )
 
 
 def make_dataset(cfg: Mapping, out_dir: Path) -> CoTDataset:

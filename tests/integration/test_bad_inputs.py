@@ -205,6 +205,12 @@ CASES = [
         "dataset.first=121 is not allowed; allowed: 1 .. 120",
         1,
     ),
+    (
+        "optimize",
+        ["dataset.path=synthetic", "dataset.min_walked_ratio=1.5"],
+        "dataset.min_walked_ratio=1.5",
+        1,
+    ),
     ("optimize", ["dataset.path=synthetic", "surrogate.epochs=0"], "surrogate.epochs=0", 1),
     ("optimize", ["dataset.path=synthetic", "surrogate.val_fraction=1.5"], "surrogate.val_fraction", 1),
     ("optimize", ["dataset.path=synthetic", "surrogate.foo=1"], "surrogate.foo", 2),

@@ -209,3 +209,26 @@ def test_walked_speed_is_measured_over_commanded_of_the_fitted_rows(tmp_path):
     )
     assert walked_speed(data.first(3), tmp_path)["median"] == pytest.approx(1.02)  # rows 0, 1, 2
     assert walked_speed(data, "synthetic") is None
+
+
+def test_stalled_rollouts_are_dropped_as_failed(tmp_path):
+    """dataset.min_walked_ratio: a rollout that walked < 0.5 x its command (here samples 2 and 7 at
+    0.1 x and 0.45 x) is dropped and counted as failed; 0.5 x itself and a missing speed are kept."""
+    from exoplore.apps.optimize import drop_stalled
+    from exoplore.optimize.dataset import write_status
+
+    writer = CoTShardWriter(tmp_path, DatasetSpec(n_samples=10))
+    index = np.arange(10)
+    cols = writer.inputs(index)
+    writer.write(index, {**cols, "cot": fake_cot(cols)})
+    factor = np.ones(10)
+    factor[[2, 5, 7]] = [0.1, 0.5, 0.45]
+    measured = target_speed(cols["stride_ratio"], cols["cadence_ratio"]) * factor
+    measured[4] = np.nan
+    write_status(tmp_path, index, {"measured_speed": measured})
+    data = load_dataset(tmp_path)
+    kept = drop_stalled(data, tmp_path, 0.5)
+    assert kept.columns["index"].tolist() == [0, 1, 3, 4, 5, 6, 8, 9]
+    assert kept.n_nan_dropped == 2 and kept.dropped_index.tolist() == [2, 7]
+    assert kept.first(5).n_nan_dropped == 1  # sample 2 only
+    assert len(drop_stalled(data, tmp_path, None)) == len(drop_stalled(data, "synthetic", 0.5)) == 10
