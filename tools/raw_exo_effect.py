@@ -1,6 +1,7 @@
 """The surrogate-free exo effect of a CoT dataset alone (what optimize.py logs and writes first,
 without the surrogate fit): per delay bin, the CoT, walked-speed and metabolic-power changes at the
-full gain (exoplore/optimize/raw_effect.py; the last two need sample.py's status files).
+full gain (exoplore/optimize/raw_effect.py; the last two need sample.py's status files), on the
+rows optimize.py fits (stalls dropped: ``--min-walked-ratio``, its ``dataset.min_walked_ratio``).
 
     python tools/raw_exo_effect.py DATASET_DIR [--out DIR]
     python tools/raw_exo_effect.py outputs/experiments/results/sample/dataset --out outputs/raw_effect
@@ -14,7 +15,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from exoplore.apps.optimize import measured_speeds, raw_exo_effect
+from exoplore.apps.optimize import DatasetSchema, drop_stalled, measured_speeds, raw_exo_effect
 from exoplore.optimize.dataset import load_dataset
 
 
@@ -24,10 +25,13 @@ def main() -> None:
     )
     parser.add_argument("dataset", type=Path)
     parser.add_argument("--out", type=Path, default=Path("."))
+    parser.add_argument(
+        "--min-walked-ratio", type=float, default=DatasetSchema.min_walked_ratio, help="as optimize.py's"
+    )
     args = parser.parse_args()
     if not (args.dataset / "manifest.json").is_file():
         raise SystemExit(f"dataset={str(args.dataset)!r} is not a sample.py dataset dir (no manifest.json)")
-    data = load_dataset(args.dataset)
+    data = drop_stalled(load_dataset(args.dataset), args.dataset, args.min_walked_ratio)
     args.out.mkdir(parents=True, exist_ok=True)
     rows = raw_exo_effect(data, args.out, measured_speeds(data, args.dataset))
     print(f"{len(data)} valid samples; change at the full gain, +- 2 SE")
