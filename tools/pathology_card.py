@@ -25,7 +25,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from exoplore.analysis.severity_bins import bin_table
+from exoplore.analysis.severity_bins import bin_table, severity_edges
 from exoplore.apps.sweeps import read_scalars
 from exoplore.learn.export import load_generator
 from exoplore.pathology import make_pathology
@@ -66,7 +66,7 @@ def card(run: Path, iteration: int, generator: Path, acceptance: Path, window: i
     scalars = read_scalars(run)
     collect, learn = wall_seconds(scalars, iteration)
     setup = make_pathology(OmegaConf.to_container(config.pathology))
-    edges = setup.sampler.edges.numpy()
+    edges = severity_edges(config.pathology)
     bins = bin_table({k: v[v[:, 0] <= iteration] for k, v in scalars.items()}, edges, window)
     rows, summary = acceptance_rows(acceptance)
     sha = hashlib.sha256(generator.read_bytes()).hexdigest()

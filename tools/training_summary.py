@@ -19,7 +19,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from exoplore.analysis.severity_bins import LENGTH, bin_table
+from exoplore.analysis.severity_bins import LENGTH, bin_table, severity_edges
 from exoplore.apps.sweeps import read_scalars  # the csv logger's reader, as report.py uses
 
 METRICS = {  # scalar -> (what a card calls it, unit)
@@ -76,10 +76,8 @@ def print_severity_bins(run_dir: Path, logged: dict, end: int, window: int) -> N
     """The sampler's per-bin table over the window ending at ``end`` (nothing for a healthy run)."""
     if not any(k.startswith(f"{LENGTH}/") for k in logged):
         return
-    from exoplore.pathology import make_pathology
-
     config = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
-    edges = make_pathology(OmegaConf.to_container(config.pathology)).sampler.edges.numpy()
+    edges = severity_edges(config.pathology)
     rows = bin_table({k: v[v[:, 0] <= end] for k, v in logged.items()}, edges, window)
     print(f"\n| severity bin ({config.pathology.name}) | mean episode length | draw probability |")
     print("|---|---|---|")

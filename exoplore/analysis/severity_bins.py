@@ -24,6 +24,16 @@ MIN_LENGTH_S = 10.0  # the pathology study's floor on every bin's mean episode l
 SETTLED_DRIFT = 0.02  # |change| of a bin's window-mean probability over one window: settled below
 
 
+def severity_edges(pathology: Any) -> np.ndarray:
+    """The bin edges of a run's ``pathology`` config (a DictConfig or mapping), as its sampler cuts them."""
+    from omegaconf import OmegaConf
+
+    from exoplore.pathology import make_pathology
+
+    spec = OmegaConf.to_container(pathology) if OmegaConf.is_config(pathology) else dict(pathology)
+    return make_pathology(spec).sampler.edges.numpy()
+
+
 def bin_series(scalars: Mapping[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray] | None:
     """``(iterations, values[n, bins])`` of ``<name>/<b>`` scalars on their common iterations,
     or None when the run logged none (a healthy or non-adaptive run)."""

@@ -37,7 +37,13 @@ from exoplore.analysis.exo_landscape import exo_landscape, landscape_markdown, p
 from exoplore.analysis.pws import select_mee_params, write_selection
 from exoplore.analysis.references import PWS_HUMAN
 from exoplore.analysis.severity_bins import LENGTH as BIN_LENGTH
-from exoplore.analysis.severity_bins import bin_table, budget_iteration, budget_reached, plot_severity_bins
+from exoplore.analysis.severity_bins import (
+    bin_table,
+    budget_iteration,
+    budget_reached,
+    plot_severity_bins,
+    severity_edges,
+)
 from exoplore.apps.cli import task_overrides
 from exoplore.apps.common import run_dir
 from exoplore.apps.report_tables import (
@@ -323,14 +329,12 @@ def add_severity_bins(
 ) -> None:
     """Per pathological training job with an adaptive severity sampler: one row per severity bin
     (its last-window episode length and probability, whether the budget rule holds) and a figure."""
-    from exoplore.pathology import make_pathology
-
     rows = []
     for r in records:
         scalars = read_scalars(r.path) if r.path is not None and r.config is not None else {}
         if not any(k.startswith(f"{BIN_LENGTH}/") for k in scalars):  # healthy or not adaptive
             continue
-        edges = make_pathology(OmegaConf.to_container(r.config.pathology)).sampler.edges.numpy()
+        edges = severity_edges(r.config.pathology)
         table = bin_table(scalars, edges)
         label = job_label(r, keys) if keys else r.job
         reached, since = budget_reached(table), budget_iteration(scalars, edges)
