@@ -39,6 +39,19 @@ def repo_path(path: str | Path) -> str:
     return str(p.relative_to(REPO)) if p.is_absolute() and p.is_relative_to(REPO) else str(p)
 
 
+def training_overrides(overrides: list[str]) -> list[str]:
+    """The run's command line as a user retypes it: a ``resume=`` (a restart's own override: the
+    run dir's newest checkpoint resumes without it) dropped, paths inside the repository relative."""
+    out = []
+    for item in overrides:
+        key, _, value = item.partition("=")
+        if key == "resume":
+            continue
+        inside = key == "init_from" and repo_path(value) != value  # an absolute path in the repository
+        out.append(f"{key}=$PWD/{repo_path(value)}" if inside else item)
+    return out
+
+
 def acceptance_rows(path: Path) -> tuple[list[dict], dict]:
     """(one dict per sim, the summary) of walker_acceptance.py's output; rows are literals, never code."""
     lines = [ln.strip() for ln in path.read_text().splitlines() if ln.strip()]
@@ -71,7 +84,7 @@ def card(run: Path, iteration: int, generator: Path, acceptance: Path, window: i
     rows, summary = acceptance_rows(acceptance)
     sha = hashlib.sha256(generator.read_bytes()).hexdigest()
     reward = OmegaConf.select(config, "reward.terms.hei.name", default="hei")
-    command = " ".join(["python train.py", *overrides, f"hydra.run.dir={run}"])
+    command = " ".join(["python train.py", *training_overrides(overrides), f"hydra.run.dir={repo_path(run)}"])
     lines = [
         f"# {generator.parent.name}: the pathology study's {preset} generator (GEMS exo, reward {reward})",
         "",

@@ -94,3 +94,14 @@ def test_an_iteration_other_than_the_exports_is_refused(run, capsys):
             str(run / "acceptance.log"),
             capsys=capsys,
         )
+
+
+def test_the_command_drops_a_restarts_resume_and_writes_repository_paths_relative(run, capsys):
+    inside = ROOT / "models" / "healthy_gems" / "resume" / "ckpt_450.pt"
+    overrides = ["pathology=crouch", f"init_from={inside}", "resume=/elsewhere/ckpts", "iterations=300"]
+    OmegaConf.save(OmegaConf.create(overrides), run / ".hydra" / "overrides.yaml")
+    args = ["--iteration", "300", "--generator", str(CROUCH), "--acceptance", str(run / "acceptance.log")]
+    out = card(str(run), *args, capsys=capsys)
+    command = next(line for line in out.splitlines() if line.startswith("| command |"))
+    assert "resume=" not in command
+    assert "init_from=$PWD/models/healthy_gems/resume/ckpt_450.pt iterations=300" in command
