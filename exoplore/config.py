@@ -45,6 +45,7 @@ from exoplore.constants import (
 )
 
 PD_DAMPINGS = ("absolute", "tracking")  # env.pd_damping
+CONTROL_LOOPS = ("numpy", "torch")  # env.control_loop (exoplore/envs/control_loop.py, torch_control.py)
 ACTUATIONS = ("muscles", "torque")  # env.actuation; torque: ideal joint torques on the legs (diagnosis)
 TASKS = ("walk", "stand")  # env.task; stand: hold the standing pose at speed 0 (a learning check)
 SEED_MAX = 2**32 - 1  # numpy's legacy seeding takes [0, 2**32 - 1]
@@ -197,6 +198,9 @@ class EnvConfig:
     # mujoco: mujoco.batch on the CPU; warp: MuJoCo Warp (the warp extra) on physics_device
     physics_backend: str = "mujoco"
     physics_device: str = "auto"  # warp: auto (a GPU if Warp sees one, else cpu), cpu, cuda[:i]
+    # the control step's substeps: numpy on the host (the CPU hot path) or torch on the physics
+    # device (the GPU path: no host transfer inside a control step; muscles, no root assist)
+    control_loop: str = "numpy"
     # Gait-parameter ranges (the paper's; also sample.py's default design box: conf/sample.yaml bounds).
     stride_ratio: list[float] = field(default_factory=lambda: list(STRIDE_RANGE))  # [0.2, 1.4]
     cadence_ratio: list[float] = field(default_factory=lambda: list(CADENCE_RANGE))  # [0.7, 1.4]
@@ -262,6 +266,12 @@ class EnvConfig:
             "'muscles' (MCN, the paper) or 'torque' (ideal joint torques)",
         )
         check(self.task in TASKS, "env.task", self.task, "'walk' or 'stand'")
+        check(
+            self.control_loop == "numpy" or (self.control_loop == "torch" and self.actuation == "muscles"),
+            "env.control_loop",
+            self.control_loop,
+            "numpy, or torch with env.actuation=muscles",
+        )
         check(
             self.pd_damping in PD_DAMPINGS,
             "env.pd_damping",

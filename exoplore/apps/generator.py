@@ -49,7 +49,7 @@ SIM_GROUPS = ("env", "model", "exo", "reward", "mee", "pathology", "mcn")  # des
 # (the metabolic model of the CoT, the logged reward), never what the policy sees.
 APP_GROUPS = ("mee", "reward")
 # where and how wide the simulation runs, not what it simulates: the app's values, not the generator's
-MACHINE_ENV_KEYS = ("num_envs", "physics_threads", "physics_backend", "physics_device")
+MACHINE_ENV_KEYS = ("num_envs", "physics_threads", "physics_backend", "physics_device", "control_loop")
 
 
 @dataclass

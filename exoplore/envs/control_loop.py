@@ -133,6 +133,8 @@ class ControlLoop:
     def control_step(self, action: np.ndarray) -> dict[str, np.ndarray]:
         """Advance every sim one control step under ``action`` (N, n_pd + 1) (world frame,
         unscaled). Returns the step's averages and the kept MCN tuple."""
+        if self._torch_loop is not None:  # env.control_loop=torch: the same step in torch
+            return self._torch_loop.control_step(action)
         self._advance_targets(action)
         step = self._begin_step()
         for k in range(self.substeps):

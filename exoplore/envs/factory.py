@@ -146,5 +146,6 @@ def make_simulation(
         mirror_mcn=env_cfg.mirror_mcn,
         balance=make_balance(cfg.balance),
         phase0_sampler=make_phase0_sampler(env_cfg.phase0_sampler, seed),
+        control_loop=env_cfg.control_loop,
         seed=seed,
     )

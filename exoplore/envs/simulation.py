@@ -104,6 +104,7 @@ class GaitSimulation(ControlLoop):
         mirror_mcn: bool = False,
         balance=None,
         phase0_sampler=None,
+        control_loop: str = "numpy",
         seed: int = 0,
     ) -> None:
         timestep = human.model.opt.timestep
@@ -134,6 +135,11 @@ class GaitSimulation(ControlLoop):
         self._set_models(activation_fn, mee_fn, mee_keys)
         # the substep's actuation path, chosen once
         self._actuate = self._ideal_joint_torques if actuation == "torque" else self._muscle_activations
+        self._torch_loop = None
+        if control_loop == "torch":  # the substeps in torch on the physics device (docs/gpu.md)
+            from exoplore.envs.torch_control import TorchControlLoop
+
+            self._torch_loop = TorchControlLoop(self)
 
     def _set_models(
         self,
