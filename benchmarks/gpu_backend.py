@@ -15,8 +15,10 @@ memory access poisons the context it happens in), bounded by what is left of ``-
 4. ``physics``: ``mjw.step`` physics steps/s at each ``--worlds`` from those walking states,
    without and (CUDA) with a CUDA graph, the backend's step with its host copies, and the
    device memory;
-5. ``env``: control steps/s of the evaluation env (the walker's policy and MCN, the numpy control
-   loop of exoplore/envs/control_loop.py) on ``env.physics_backend=warp``, without and with a graph;
+5. ``env``: control steps/s of the evaluation env (the walker's policy and MCN) on
+   ``env.physics_backend=warp``, without and with a graph, for both control loops: ``numpy``
+   (exoplore/envs/control_loop.py, the substeps on the host) and ``torch``
+   (exoplore/envs/torch_control.py, the substeps, MCN included, on the device; keys ``torch_*``);
 6. ``repro_1280_more``: the same repro on issue 1280's own model (myo-sim's myolegs, 80 tendons,
    324 wraps) and on this project's model with the exo, last because each compiles its kernels.
 
@@ -319,24 +321,33 @@ def stage_env(args) -> dict:
     torch.set_num_threads(min(os.cpu_count() or 1, 8))
     out = {}
     for n in args.worlds:
-        gen, cfg = walker_config("warp", args.device)
-        env = build_eval_env(gen, cfg, batch=n, horizon_s=10.0, seed=0)
-        n_phases = np.linspace(0.0, 1.0, n, endpoint=False)
-        env.set_params(stride_ratio=1.0, cadence_ratio=1.0, phase0=n_phases, kappa=0.0, delay=0.0)
-        policy = gen.policy_module()
         row = {}
-        for graph in (False, True) if args.device.startswith("cuda") else (False,):
-            env.sim.backend.use_graph = graph
-            td = env.reset()
-            td = env.step(policy(td))["next"]  # warm
-            t0 = time.perf_counter()
-            for _ in range(args.control_steps):
-                td = env.step(policy(td))["next"]
-            rate = n * args.control_steps / (time.perf_counter() - t0)
-            row["graph_control_steps_per_s" if graph else "control_steps_per_s"] = round(rate, 1)
-            row["up_after" + ("_graph" if graph else "")] = int((~td["done"].squeeze(-1)).sum())
-        row |= memory(env.sim.backend.device)
-        env.close()
+        for loop in ("numpy", "torch"):  # env.control_loop: substeps on the host / on the device
+            gen, cfg = walker_config("warp", args.device)
+            cfg.env.control_loop = loop
+            env = build_eval_env(gen, cfg, batch=n, horizon_s=10.0, seed=0)
+            if loop == "torch":  # the MCN and metabolic model where the physics is
+                device = env.sim.backend.device
+                env.sim.activation_fn.mcn.to(device)
+                if env.sim.mee_fn is not None:
+                    env.sim.mee_fn.model.to(device)
+            n_phases = np.linspace(0.0, 1.0, n, endpoint=False)
+            env.set_params(stride_ratio=1.0, cadence_ratio=1.0, phase0=n_phases, kappa=0.0, delay=0.0)
+            policy = gen.policy_module()
+            prefix = "" if loop == "numpy" else "torch_"
+            for graph in (False, True) if args.device.startswith("cuda") else (False,):
+                env.sim.backend.use_graph = graph
+                td = env.reset()
+                td = env.step(policy(td))["next"]  # warm
+                t0 = time.perf_counter()
+                for _ in range(args.control_steps):
+                    td = env.step(policy(td))["next"]
+                rate = n * args.control_steps / (time.perf_counter() - t0)
+                suffix = "_graph" if graph else ""
+                row[f"{prefix}control_steps_per_s{suffix}"] = round(rate, 1)
+                row[f"{prefix}up_after{suffix}"] = int((~td["done"].squeeze(-1)).sum())
+            row |= {f"{prefix}{k}": v for k, v in memory(env.sim.backend.device).items()}
+            env.close()
         out[str(n)] = row
     return out
 

@@ -16,6 +16,7 @@ parameters). Not (refused at construction or at the step that needs it): the roo
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 
 import numpy as np
@@ -52,6 +53,10 @@ class HostFields:
     def begin(self) -> None:
         """Before a control step's substeps (nothing to send: the tensors are the arrays)."""
 
+    def stream(self) -> contextlib.AbstractContextManager:
+        """Where the control step's torch work runs (the CPU: no stream)."""
+        return contextlib.nullcontext()
+
     def step(self, ctrl: torch.Tensor) -> torch.Tensor:
         """One physics step under ``ctrl`` (N, nu) -> (N,) bool, the sims that became unstable."""
         return torch.from_numpy(self.backend.step(ctrl.numpy()))
@@ -79,6 +84,16 @@ class WarpFields:
     def begin(self) -> None:
         """Send the host's applied forces and (changed) muscle parameters to the device."""
         self.backend._upload()
+
+    def stream(self) -> contextlib.AbstractContextManager:
+        """On a GPU, torch runs on Warp's stream: its writes (the controls) and Warp's kernels are
+        then ordered, and a CUDA graph can capture both (the legacy default stream cannot be
+        captured)."""
+        if not self.backend.device.startswith("cuda"):
+            return contextlib.nullcontext()
+        import warp as wp
+
+        return torch.cuda.stream(wp.stream_to_torch(wp.get_stream(self.backend.device)))
 
     def step(self, ctrl: torch.Tensor) -> torch.Tensor:
         import warp as wp
@@ -144,6 +159,10 @@ class TorchControlLoop:
     # ------------------------------------------------------------------ the control step
     def control_step(self, action: np.ndarray) -> dict[str, np.ndarray]:
         """:meth:`ControlLoop.control_step`: advance every sim one control step under ``action``."""
+        with self.fields.stream():
+            return self._control_step(action)
+
+    def _control_step(self, action: np.ndarray) -> dict[str, np.ndarray]:
         sim = self.sim
         check_no_assist(sim)
         sim._advance_targets(action)

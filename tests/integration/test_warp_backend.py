@@ -34,7 +34,7 @@ PHASES = np.array([0.0, 0.5])  # the two sims' start phases at the reference gai
 WARMUP_STEPS, RECORDED_SUBSTEPS = 50, 50  # 1 s of walking, then 0.1 s recorded
 
 
-def walker_config(backend: str = "mujoco"):
+def walker_config(backend: str = "mujoco", control_loop: str = "numpy"):
     """The shipped walker's training config as its acceptance runs it: exo off, healthy."""
     from exoplore.learn.export import load_generator
 
@@ -45,13 +45,14 @@ def walker_config(backend: str = "mujoco"):
     cfg.env.physics_threads = 1
     cfg.env.physics_backend = backend
     cfg.env.physics_device = "cpu"
+    cfg.env.control_loop = control_loop
     return gen, cfg
 
 
-def walker_env(backend: str, horizon_s: float):
+def walker_env(backend: str, horizon_s: float, control_loop: str = "numpy"):
     from exoplore.rollout.runner import build_eval_env
 
-    gen, cfg = walker_config(backend)
+    gen, cfg = walker_config(backend, control_loop)
     env = build_eval_env(gen, cfg, batch=len(PHASES), horizon_s=horizon_s, seed=0)
     env.set_params(stride_ratio=1.0, cadence_ratio=1.0, phase0=PHASES, kappa=0.0, delay=0.0)
     return gen, env
@@ -221,12 +222,41 @@ def test_open_loop_trajectory_matches_c_mujoco(warp, walk):
 
 
 @pytest.mark.slow
-def test_shipped_walker_walks_5_s_on_warp_cpu(warp):
+def test_torch_control_step_on_warp_matches_the_numpy_one(warp):
+    """The same walker on two Warp backends from the same reset, one stepped by the numpy control
+    loop (float64 on the host), one by the torch loop (float32 on Warp's arrays): the first control
+    step agrees to float32 rounding (measured in docs/gpu.md)."""
+    import torch
+
+    torch.set_num_threads(1)
+    (gen, ref), (_, dev) = (walker_env("warp", 2.0, loop) for loop in ("numpy", "torch"))
+    policy = gen.policy_module()
+    td_ref, td_dev = ref.reset(), dev.reset()
+    worst = {}
+    for step in range(3):
+        action = policy(td_ref)["action"]
+        td_ref = ref.step(td_ref.set("action", action))["next"]
+        td_dev = dev.step(td_dev.set("action", action.clone()))["next"]
+        for key in ("qpos", "qvel"):
+            err = scaled_error(getattr(dev.sim.backend, key), getattr(ref.sim.backend, key))
+            worst[f"{key}@{step + 1}"] = err
+        worst[f"activation@{step + 1}"] = scaled_error(dev.sim.last_activation, ref.sim.last_activation)
+    print({k: f"{v:.1e}" for k, v in worst.items()})
+    # measured 1.4e-7, 2.1e-6, 2.1e-6 of the scale (float32 physics in both, float32 control here)
+    assert worst["qpos@1"] < 1e-6 and worst["qvel@1"] < 1e-4 and worst["activation@1"] < 1e-4, worst
+    assert not (td_ref["done"].any() or td_dev["done"].any())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("control_loop", ["numpy", "torch"])
+def test_shipped_walker_walks_5_s_on_warp_cpu(warp, control_loop):
+    """Both control loops: numpy on the host, and torch on Warp's device arrays (on a GPU the
+    path with no host transfer inside a control step)."""
     import torch
 
     torch.set_num_threads(1)
     seconds = 5.0
-    gen, env = walker_env("warp", horizon_s=seconds + 1.0)
+    gen, env = walker_env("warp", horizon_s=seconds + 1.0, control_loop=control_loop)
     assert type(env.sim.backend).__name__ == "WarpBackend"
     policy = gen.policy_module()
     td = env.reset()
