@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -128,6 +129,29 @@ def fields_of(backend) -> HostFields | WarpFields:
     return WarpFields(backend) if hasattr(backend, "torch_field") else HostFields(backend)
 
 
+@dataclass
+class _TorchStep:
+    """One control step's fixed inputs and what it gathers over its substeps (on the device)."""
+
+    q_target: torch.Tensor  # (N, P) held over the step
+    qd_target: torch.Tensor | None  # (N, P) with pd_damping=tracking
+    lt: torch.Tensor  # (N, M) tendon slack lengths (the fibre-length reader)
+    mirrored: torch.Tensor  # (N,) bool: the MCN sees these sims mirrored (env.mirror_mcn)
+    unstable: torch.Tensor  # (N,) bool, grows over the substeps
+    slots: torch.Tensor  # (N, n_slots) kept A entries
+    b: torch.Tensor  # (N, L) kept passive torques
+    tau: torch.Tensor  # (N, L) kept tau_MCN
+    mee: torch.Tensor  # (N,) metabolic rate summed over the substeps
+    power: torch.Tensor  # (N, 2) exo power summed over the substeps
+
+    def keep(self, kept: torch.Tensor, slots, b, tau) -> None:
+        """Keep the (A, b, tau_MCN) tuple of the ``kept`` sims (N,) drawn for this substep."""
+        k = kept[:, None]
+        self.slots, self.b, self.tau = (
+            torch.where(k, new, old) for new, old in ((slots, self.slots), (b, self.b), (tau, self.tau))
+        )
+
+
 class TorchControlLoop:
     """``control_step(action)`` of ``sim`` (a :class:`~exoplore.envs.simulation.GaitSimulation`)
     with its substeps in torch. The MCN and metabolic model are the sim's own torch modules."""
@@ -178,18 +202,18 @@ class TorchControlLoop:
         self.fields.begin()
         mirrored = torch.zeros(n, dtype=torch.bool, device=like.device)
         mirrored[tensor(sim._mcn_mirrored, like)] = True
-        step = {
-            "q_target": tensor(sim.q_target, like),
-            "qd_target": tensor(sim.qd_target, like) if sim.tracks_velocity else None,
-            "lt": tensor(sim.lt, like),
-            "mirrored": mirrored,
-            "unstable": torch.from_numpy(sim.backend.unstable.copy()).to(like.device),
-            "slots": None,
-            "b": like.new_zeros(n, nl),
-            "tau": like.new_zeros(n, nl),
-            "mee": like.new_zeros(n),
-            "power": like.new_zeros(n, 2),
-        }
+        step = _TorchStep(
+            q_target=tensor(sim.q_target, like),
+            qd_target=tensor(sim.qd_target, like) if sim.tracks_velocity else None,
+            lt=tensor(sim.lt, like),
+            mirrored=mirrored,
+            unstable=torch.from_numpy(sim.backend.unstable.copy()).to(like.device),
+            slots=like.new_zeros(n, len(self.muscle_map.dense_pos)),
+            b=like.new_zeros(n, nl),
+            tau=like.new_zeros(n, nl),
+            mee=like.new_zeros(n),
+            power=like.new_zeros(n, 2),
+        )
         tau_exo = like.new_zeros(n, 2)
         for k in range(sim.substeps):
             tau_exo = self._substep(step, keep == k)
@@ -202,13 +226,13 @@ class TorchControlLoop:
         sim.exo_torque = tau_exo.cpu().numpy().copy()
         return self._outputs(step, n, nl, nm)
 
-    def _substep(self, st: dict, kept: torch.Tensor) -> torch.Tensor:
+    def _substep(self, st: _TorchStep, kept: torch.Tensor) -> torch.Tensor:
         """One substep for every sim (ControlLoop._substep); returns the exo torque (N, 2)."""
         sim, f = self.sim, self.fields
         qpos, qvel = f.qpos, f.qvel
-        bad = st["unstable"] | ~(torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1))
+        bad = st.unstable | ~(torch.isfinite(qpos).all(1) & torch.isfinite(qvel).all(1))
         err = torch.zeros_like(qvel)
-        err[:, self.pd_dofs] = qpos[:, self.pd_qpos] + sim.dt * qvel[:, self.pd_dofs] - st["q_target"]
+        err[:, self.pd_dofs] = qpos[:, self.pd_qpos] + sim.dt * qvel[:, self.pd_dofs] - st.q_target
         A, b, gain, bias, slots = self.muscle_map.terms(
             qpos, f.f["actuator_moment"], f.f["actuator_length"], f.f["actuator_velocity"]
         )
@@ -216,13 +240,13 @@ class TorchControlLoop:
         tau_exo = self.exo.step(qpos[:, self.hip_qpos]) if self.exo is not None else qpos.new_zeros(n, 2)
         tau_ext = f.f["qfrc_passive"] if f.constraint is None else f.f["qfrc_passive"] + f.constraint
         vel = qvel
-        if st["qd_target"] is not None:  # pd_damping=tracking: damp the error, not the motion
+        if st.qd_target is not None:  # pd_damping=tracking: damp the error, not the motion
             vel = qvel.clone()
-            vel[:, self.pd_dofs] -= st["qd_target"]
+            vel[:, self.pd_dofs] -= st.qd_target
         tau = self.spd.torque(f.M, f.f["qfrc_bias"], vel, err, tau_ext, bad)
         tau_mcn = tau[:, self.leg_dofs].clone()
         tau_mcn[:, self.hip_rows] -= tau_exo
-        a = self._activations(A, tau_mcn - b, st["mirrored"])
+        a = self._activations(A, tau_mcn - b, st.mirrored)
         a = torch.where(bad[:, None], 0.0, torch.nan_to_num(a))
         tau = torch.where(bad[:, None], 0.0, tau)
         ctrl = self.ctrl
@@ -230,13 +254,11 @@ class TorchControlLoop:
         ctrl[:, self.upper_act] = tau[:, self.upper_dofs]
         if self.exo is not None:
             ctrl[:, self.exo_act] = tau_exo
-            st["power"] += tau_exo * qvel[:, self.hip_dofs]
+            st.power += tau_exo * qvel[:, self.hip_dofs]
         if self.mee is not None:
-            st["mee"] += self._metabolic_rate(a, gain, bias, st["lt"])
-        st["slots"] = slots.clone() if st["slots"] is None else torch.where(kept[:, None], slots, st["slots"])
-        st["b"] = torch.where(kept[:, None], b, st["b"])
-        st["tau"] = torch.where(kept[:, None], tau_mcn, st["tau"])
-        st["unstable"] = st["unstable"] | f.step(ctrl).to(bad.device)
+            st.mee += self._metabolic_rate(a, gain, bias, st.lt)
+        st.keep(kept, slots, b, tau_mcn)
+        st.unstable = st.unstable | f.step(ctrl).to(bad.device)
         return tau_exo
 
     def _mirror_A(self, A: torch.Tensor) -> torch.Tensor:
@@ -269,20 +291,20 @@ class TorchControlLoop:
         with torch.no_grad():
             return self.mee(state).to(a.device, a.dtype)
 
-    def _outputs(self, st: dict, n: int, nl: int, nm: int) -> dict[str, np.ndarray]:
+    def _outputs(self, st: _TorchStep, n: int, nl: int, nm: int) -> dict[str, np.ndarray]:
         """Substep averages and the kept tuples (mirrored where the MCN saw them so), on the host."""
         sim = self.sim
-        A = st["slots"].new_zeros(n, nl * nm)
-        A[:, self.muscle_map.dense_pos] = st["slots"]
+        A = st.slots.new_zeros(n, nl * nm)
+        A[:, self.muscle_map.dense_pos] = st.slots
         A = A.view(n, nl, nm)
-        m = st["mirrored"][:, None]
+        m = st.mirrored[:, None]
         A = torch.where(m[:, :, None], self._mirror_A(A), A)
-        b, tau = (torch.where(m, x[:, self.leg_perm] * self.leg_sign, x) for x in (st["b"], st["tau"]))
+        b, tau = (torch.where(m, x[:, self.leg_perm] * self.leg_sign, x) for x in (st.b, st.tau))
         host = lambda x: x.cpu().numpy()  # noqa: E731
-        unstable = host(st["unstable"]) | sim.backend.unstable | ~sim.backend.finite()
+        unstable = host(st.unstable) | sim.backend.unstable | ~sim.backend.finite()
         return {
-            "mee_rate": np.nan_to_num(host(st["mee"]) / sim.substeps),
-            "exo_power": np.nan_to_num(host(st["power"]) / sim.substeps),
+            "mee_rate": np.nan_to_num(host(st.mee) / sim.substeps),
+            "exo_power": np.nan_to_num(host(st.power) / sim.substeps),
             "A": finite(host(A)),
             "b": finite(host(b)),
             "tau_mcn": finite(host(tau)),
