@@ -41,7 +41,12 @@
 #              against the exo_grid and exo_gaits landscapes (surrogate_vs_direct.png)
 #   optimize_free  the same without the gain penalty (lambda_1 = 0): is any assistance predicted to help?
 #   optimize_log   the same as optimize with the surrogate fitted to log CoT (surrogate.target=log_cot)
-#   publish    copy the figures and tables into docs/figures/results/
+#   surrogate_ablation  launchers/surrogate_ablation.sh in its workstation form on this page's exo
+#              generator, sample dataset and landscapes (LHS vs grid at 1,296, dataset size 1k-5k,
+#              Huber vs MSE, gradient penalty 0.1 vs 0.01; its own stages and outputs under
+#              outputs/experiments/surrogate_ablation, the grid sampled there: 39 min on one thread)
+#   publish    copy the figures and tables into docs/figures/results/ (with the ablation's
+#              surrogate_table.md|csv)
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/_exo_design.sh"
@@ -149,6 +154,15 @@ single optimize_free optimize.py "dataset.path=$(stage_dir sample)/dataset" lamb
 single optimize_log optimize.py "dataset.path=$(stage_dir sample)/dataset" surrogate.target=log_cot "$(landscapes)" \
     "${FIT[@]}"
 
+if want_stage surrogate_ablation; then
+    ablation=(launchers/surrogate_ablation.sh --jobs "$N_JOBS" --out "$OUT_ROOT")
+    ((QUICK)) && ablation+=(--quick)
+    ((DRY_RUN)) && ablation+=(--dry-run)
+    checks="$(landscapes)" && checks="${checks#check_landscape=[}"  # the files, comma-separated
+    EXOPLORE_GENERATOR="$GEMS" EXOPLORE_LHS_DATASET="$(stage_dir sample)/dataset" \
+        EXOPLORE_CHECK_LANDSCAPE="${checks%]}" "${ablation[@]}" || die "stage surrogate_ablation failed"
+fi
+
 if want_stage publish; then
     DEST=docs/figures/results
     if ((DRY_RUN)); then
@@ -187,6 +201,10 @@ if want_stage publish; then
             for f in "$(stage_dir "$stage")"/*.png; do [[ -f "$f" ]] && cp "$f" "$DEST/${stage}_$(basename "$f")"; done
         done
         copy sample dataset/sample_summary.json sample_summary.json
+        for f in surrogate_table.md surrogate_table.csv; do
+            src="$OUT_ROOT/surrogate_ablation/report/$f"
+            if [[ -f "$src" ]]; then cp "$src" "$DEST/surrogate_ablation_$f"; else echo "publish: no $src" >&2; fi
+        done
     fi
 fi
 finish

@@ -9,6 +9,8 @@ What :func:`build_report` writes (only the parts the results allow; the rest are
 final metrics ``final/<metric>``, ``pws``, ``summary/<key>``), ``curves/<metric>.png|.csv``
 (training curves across jobs), ``mee_selection*.csv|png`` (PWS per (alpha, beta), Alg. 1),
 ``optimum_table.csv`` + ``optimum_vs_speed.png`` (optimal kappa, dt per speed and label),
+``surrogate_table.csv|md`` (each optimize.py job's surrogate fit and its agreement with the
+measured landscapes it was checked against),
 ``hei_vs_speed.png|.csv`` (RMS moment, assistive / resistive power vs speed per label),
 ``exo_landscape.csv|png|md`` (CoT change vs kappa = 0 per (gait, kappa, delay), mean +- SE over the
 rollout.py jobs with a kappa = 0 row, e.g. one job per ``rollout.phase0``, with metabolic power,
@@ -53,6 +55,8 @@ from exoplore.apps.report_tables import (
     plot_training_curves,
     safe_name,
     summary_rows,
+    surrogate_markdown,
+    surrogate_rows,
 )
 from exoplore.apps.sweeps import (
     STATUSES,
@@ -201,6 +205,7 @@ def build_report(
             skipped["curves"] = "no job has logs/scalars (csv logger) for the requested metrics"
     add_selection(records, len(sweep_list) == 1, v_real, out, files, skipped)
     add_optima(records, keys, figures, out, files, skipped)
+    add_surrogates(records, out, files, skipped)
     add_hei(records, keys, figures, out, files, skipped)
     add_exo_landscape(records, figures, out, files, skipped)
     add_hei_response(records, figures, out, files, skipped)
@@ -256,6 +261,19 @@ def add_optima(
     files["optimum_table"] = str(write_rows(out / "optimum_table.csv", optima))
     if figures:
         files["optimum_vs_speed"] = str(plot_optima(optima, out))
+
+
+def add_surrogates(
+    records: Sequence[JobRecord], out: Path, files: dict[str, str], skipped: dict[str, str]
+) -> None:
+    """The surrogate table of the optimize.py jobs (fit and agreement with measured landscapes)."""
+    rows = surrogate_rows(records)
+    if not rows:
+        skipped["surrogate_table"] = "no job has a surrogate summary.json (optimize.py)"
+        return
+    files["surrogate_table"] = str(write_rows(out / "surrogate_table.csv", rows))
+    (out / "surrogate_table.md").write_text(surrogate_markdown(rows))
+    files["surrogate_table_md"] = str(out / "surrogate_table.md")
 
 
 def add_hei(

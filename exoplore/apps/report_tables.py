@@ -124,6 +124,75 @@ def optimum_rows(records: Sequence[JobRecord], keys: Sequence[str]) -> list[dict
     return rows
 
 
+def short_override(text: str) -> str:
+    """``key=path/to/name/dataset`` -> ``key=name``: a dataset override by the folder that names it."""
+    key, _, value = text.partition("=")
+    if "/" not in value or "," in value:
+        return text
+    parts = [part for part in Path(value).parts if part != "dataset"]
+    return f"{key}={parts[-1]}" if parts else text
+
+
+def surrogate_rows(records: Sequence[JobRecord]) -> list[dict[str, Any]]:
+    """One row per optimize.py job: its surrogate's fit (rows fitted, validation RMSE) and, where
+    the job checked it against measured landscapes (``check_landscape``), the agreement: RMS
+    difference of the CoT change (percentage points), Pearson r and the share of cells with the
+    same sign (optimize.py's ``summary.json``)."""
+    fits = [r for r in records if "val_rmse" in read_json(r.file("summary.json"))]
+    shared: dict[str, set[str]] = {}  # the overrides every job of a sweep has: not what tells them apart
+    for r in fits:
+        shared[str(r.sweep)] = shared.get(str(r.sweep), set(r.overrides)) & set(r.overrides)
+    rows = []
+    for r in fits:
+        summary = read_json(r.file("summary.json"))
+        check = summary.get("landscape_check") or {}
+        arm = " ".join(short_override(o) for o in r.overrides if o not in shared[str(r.sweep)])
+        rows.append(
+            {
+                "sweep": Path(str(r.sweep)).name,
+                "job": r.job,
+                "arm": arm or "-",
+                "rows_fitted": summary.get("n_samples"),
+                "val_rmse": to_float(summary.get("val_rmse")),
+                "cot_unit": summary.get("cot_unit", ""),
+                "cells_checked": check.get("n_cells", ""),
+                "rms_diff_pct": to_float(check.get("rms_diff_pct")),
+                "pearson_r": to_float(check.get("pearson_r")),
+                "same_sign_pct": 100.0 * to_float(check.get("same_sign"))
+                if "same_sign" in check
+                else math.nan,
+            }
+        )
+    return rows
+
+
+def surrogate_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """:func:`surrogate_rows` as a Markdown table (the surrogate ablation's table)."""
+
+    def num(v, fmt: str) -> str:
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    unit = next((r["cot_unit"] for r in rows if r["cot_unit"]), "CoT units")
+    columns = [
+        "sweep",
+        "job",
+        "arm",
+        "rows fitted",
+        f"validation RMSE ({unit})",
+        "vs rollouts: RMS difference / r / same sign",
+    ]
+    lines = ["| " + " | ".join(columns) + " |", "|---" * len(columns) + "|"]
+    for r in rows:
+        diff, corr, sign = (
+            num(r["rms_diff_pct"], ".1f"),
+            num(r["pearson_r"], ".2f"),
+            num(r["same_sign_pct"], ".0f"),
+        )
+        fit = f"{num(r['rows_fitted'], ',')} | {num(r['val_rmse'], '.3f')}"
+        lines.append(f"| {r['sweep']} | {r['job']} | {r['arm']} | {fit} | {diff} points / {corr} / {sign}% |")
+    return "\n".join(lines) + "\n"
+
+
 def plot_optima(rows: Sequence[dict[str, Any]], out_dir: Path) -> Path:
     from exoplore.optimize.figures import plot_optimum_vs_speed
 

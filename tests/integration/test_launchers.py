@@ -494,6 +494,16 @@ def test_launcher_configs_compose():
     assert ray.ray.init.object_store_memory is None  # Ray 2.60 refuses the plugin's default on a cluster
 
 
+ABLATION_STAGES = (
+    "sample_grid",
+    "optimize_sampling",
+    "optimize_size",
+    "optimize_loss",
+    "optimize_lambda_grad",
+    "report",
+)
+
+
 @pytest.mark.parametrize("flags", [(), ("--quick",)])
 def test_results_stages_compose_and_chain(flags, tmp_path):
     """launchers/results.sh: runs on the shipped generators (single runs, but the exo_grid multirun
@@ -521,9 +531,11 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
         "optimize",
         "optimize_free",
         "optimize_log",
+        *ABLATION_STAGES,  # surrogate_ablation: launchers/surrogate_ablation.sh's workstation form
     ]
+    multiruns = ("exo_grid", "exo_gaits", "hei_response", *ABLATION_STAGES[:-1])
     for name, cmd in stages.items():
-        assert ("-m" in cmd) == (name in ("exo_grid", "exo_gaits", "hei_response")), cmd
+        assert ("-m" in cmd) == (name in multiruns), cmd
         jobs = expand(cmd) if "-m" in cmd else [cmd[2:]]
         for job in jobs:
             cfg = compose_job(cmd[1], job)
@@ -592,4 +604,12 @@ def test_results_stages_compose_and_chain(flags, tmp_path):
         assert opt["check_landscape"] == f"[{','.join(reports)}]"
     gems = "models/healthy_gems/generator.pt"
     assert sample["generator"] == overrides_of(stages["exo_check"])["generator"] == gems
+    # the ablation fits this page's dataset, checked against the same landscapes; its grid is sampled
+    # from the same generator with the sample stage's window
+    grid_sample = overrides_of(stages["sample_grid"])
+    assert grid_sample["generator"] == gems and grid_sample["method"] == "grid"
+    for stage in ABLATION_STAGES[1:-1]:
+        fit = overrides_of(stages[stage])
+        assert fit["dataset.path"].split(",")[0] == sample["dataset_dir"], stage
+        assert fit["check_landscape"] == optimize["check_landscape"], stage
     assert lines[-1][0] == "copy"  # the publish stage, described in a dry run

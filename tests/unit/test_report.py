@@ -200,6 +200,37 @@ def test_optimum_table_with_labels_and_conditions(tmp_path):
     assert "mee_selection" in doc["skipped"]
 
 
+def test_surrogate_table_names_each_fit_by_what_sets_it_apart(tmp_path):
+    sweep = tmp_path / "optimize_loss"
+    write_multirun(sweep, ["dataset.path=outputs/x/sample/dataset", "surrogate_loss=huber,mse"])
+    checks = {"huber": (54, 6.518, 0.6149, 0.7037), "mse": (54, 5.0, 0.7, 0.5)}
+    for num, loss in enumerate(("huber", "mse")):
+        job = make_job(
+            sweep,
+            loss,
+            num,
+            ["dataset.path=outputs/x/sample/dataset", f"surrogate_loss={loss}"],
+            {},
+            {"surrogate_loss": loss},
+            {"status": "ok"},
+        )
+        n, diff, r, same = checks[loss]
+        summary = {"n_samples": 4810, "val_rmse": 0.0241 + num, "cot_unit": "J/kg/m"}
+        summary["landscape_check"] = {"n_cells": n, "rms_diff_pct": diff, "pearson_r": r, "same_sign": same}
+        (job / "summary.json").write_text(json.dumps(summary))
+    make_job(sweep, "nofit", 2, ["surrogate_loss=x"], {}, {}, {"status": "ok"})  # no summary: no row
+    out = tmp_path / "report"
+    build_report(sweep, out)
+    rows = read_rows(out / "surrogate_table.csv")
+    assert [(r["arm"], r["rows_fitted"], float(r["same_sign_pct"])) for r in rows] == [
+        ("surrogate_loss=huber", "4810", pytest.approx(70.37)),
+        ("surrogate_loss=mse", "4810", 50.0),
+    ]
+    md = (out / "surrogate_table.md").read_text()
+    assert "validation RMSE (J/kg/m)" in md
+    assert "| optimize_loss | huber | surrogate_loss=huber | 4,810 | 0.024 | 6.5 points / 0.61 / 70% |" in md
+
+
 def test_bad_inputs(tmp_path):
     with pytest.raises(FileNotFoundError, match="no sweep directory exists"):
         build_report(tmp_path / "nope", tmp_path / "out")
