@@ -267,21 +267,23 @@ def test_imr_ablation_weights():
     assert overrides_of(rollout)["generator"].split(",") == [f"{d}/generator.pt" for d in job_dirs(train)]
 
 
+# launchers/surrogate_ablation.sh's stages after its training and LHS sampling
+ABLATION_STAGES = (
+    "sample_grid",
+    "optimize_sampling",
+    "optimize_size",
+    "optimize_loss",
+    "optimize_lambda_grad",
+    "report",
+)
+
+
 def test_surrogate_ablation_stages_chain():
     cmds = {
         overrides_of(c).get("hydra.sweep.dir", overrides_of(c).get("hydra.run.dir")).rsplit("/", 1)[1]: c
         for c in dry_run("surrogate_ablation")
     }
-    assert list(cmds) == [
-        "train",
-        "sample_lhs",
-        "sample_grid",
-        "optimize_sampling",
-        "optimize_size",
-        "optimize_loss",
-        "optimize_lambda_grad",
-        "report",
-    ]
+    assert list(cmds) == ["train", "sample_lhs", *ABLATION_STAGES]
     (gen_dir,) = job_dirs(cmds["train"])
     lhs, grid = cmds["sample_lhs"], cmds["sample_grid"]
     assert overrides_of(lhs)["generator"] == overrides_of(grid)["generator"] == f"{gen_dir}/generator.pt"
@@ -492,16 +494,6 @@ def test_launcher_configs_compose():
     ray = OmegaConf.load(ROOT / "conf/hydra/launcher/ray.yaml")  # the plugin is optional (not installed)
     assert ray._target_.endswith("RayLauncher") and ray.ray.remote.num_cpus >= 1
     assert ray.ray.init.object_store_memory is None  # Ray 2.60 refuses the plugin's default on a cluster
-
-
-ABLATION_STAGES = (
-    "sample_grid",
-    "optimize_sampling",
-    "optimize_size",
-    "optimize_loss",
-    "optimize_lambda_grad",
-    "report",
-)
 
 
 @pytest.mark.parametrize("flags", [(), ("--quick",)])
