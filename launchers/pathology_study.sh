@@ -12,6 +12,8 @@
 # (the paper's row without r_HEI); the source's simulation settings go in --set:
 #   launchers/pathology_study.sh --finetune models/healthy_gems/resume/ckpt_450.pt --iterations 300 \
 #       --set 'assist=none mee=alpha_beta mee.alpha=3.0 mee.beta=1.0 env.pd_damping=tracking env.mirror_mcn=true'
+# The sample stage of this form rolls out the shipped exports, models/pathology_<preset>[_nohei], in
+# EXOPLORE_N_SAMPLES (2,400) rollouts each from start phase EXOPLORE_PHASE0 (0.4), one after the other.
 # (EXOPLORE_PATHOLOGIES=crouch,equinus: only these presets; the budget rule, every severity bin's
 # mean episode length above 10 s and its draw probability settled: report.py's severity_bins.csv,
 # docs/training.md sec. 9.2)
@@ -26,8 +28,13 @@ NOHEI=()  # presets also trained with reward=none (the fine-tune form: calcaneal
 if [[ -n "$FINETUNE" ]]; then
     EXPERIMENT=pathology_finetune PRESET=workstation SEEDS="${SEEDS:-0}"
     PATHOLOGIES=(calcaneal footdrop equinus crouch waddling) NOHEI=(calcaneal)
-    N_SAMPLES="${EXOPLORE_N_SAMPLES:-2000}"
-    SAMPLE=(rollout.skip_time=3.0 rollout.skip_cycles=5 rollout.n_cycles=10 rollout.extra_cycles=1)
+    N_SAMPLES="${EXOPLORE_N_SAMPLES:-2400}"  # >= 2,000 valid with up to 1 in 6 falling
+    # the paper's window; every rollout from start phase 0.4 (EXOPLORE_PHASE0): the severe crouch
+    # generator falls in its first steps from phase 0 but walks from 0.4 (models/pathology_crouch)
+    PHASE0="${EXOPLORE_PHASE0:-0.4}"
+    [[ "$PHASE0" =~ ^0?\.[0-9]+$|^0$ ]] || die "EXOPLORE_PHASE0='$PHASE0' is not allowed; need a phase in [0, 1) like 0.4"
+    SAMPLE=(rollout.skip_time=3.0 rollout.skip_cycles=5 rollout.n_cycles=10 rollout.extra_cycles=1
+        "rollout.phase0=$PHASE0")
     STUDY=()
 elif ((QUICK)); then
     PRESET=quick SEEDS="${SEEDS:-0}" PATHOLOGIES=(crouch equinus) N_SAMPLES="${EXOPLORE_N_SAMPLES:-256}"
@@ -64,9 +71,10 @@ add_generators() {
     done
     DATASETS+="$2: [$(join "${dirs[@]}")], "
 }
-for p in "${PATHOLOGIES[@]}"; do add_generators train "$p" "$p"; done
-for p in "${NOHEI[@]}"; do add_generators train_nohei "${p}_nohei" "$p"; done  # the preset without r_HEI
-DATASETS="${DATASETS%, }}"
+if [[ -z "$FINETUNE" ]]; then
+    for p in "${PATHOLOGIES[@]}"; do add_generators train "$p" "$p"; done
+    for p in "${NOHEI[@]}"; do add_generators train_nohei "${p}_nohei" "$p"; done  # the preset without r_HEI
+fi
 
 multirun train train.py "experiment=$PRESET" exo=gems "pathology=$(join "${PATHOLOGIES[@]}")" "seed=$SEEDS" \
     "${FINETUNE_OVERRIDES[@]}" 'hydra.sweep.subdir=${hydra.runtime.choices.pathology}_seed${seed}'
@@ -74,8 +82,20 @@ if ((${#NOHEI[@]})); then
     multirun train_nohei train.py "experiment=$PRESET" exo=gems reward=none "pathology=$(join "${NOHEI[@]}")" \
         "seed=$SEEDS" "${FINETUNE_OVERRIDES[@]}" 'hydra.sweep.subdir=${hydra.runtime.choices.pathology}_seed${seed}'
 fi
-multirun sample sample.py "generator=$(join "${GENERATORS[@]}")" method=lhs "n_samples=$N_SAMPLES" seed=42 \
-    "${SAMPLE[@]}"
+if [[ -n "$FINETUNE" ]]; then
+    # one dataset per shipped generator (models/pathology_<row>: the export at the budget), filed by
+    # its row, one after the other (a core each); a killed one resumes from its dataset_dir
+    for row in "${PATHOLOGIES[@]}" "${NOHEI[@]/%/_nohei}"; do
+        multirun_one sample sample.py "generator=models/pathology_$row/generator.pt" method=lhs \
+            "n_samples=$N_SAMPLES" seed=42 "${SAMPLE[@]}" "dataset_dir=$(stage_dir sample)/$row/dataset" \
+            "hydra.sweep.subdir=$row"
+        DATASETS+="$row: [$(stage_dir sample)/$row/dataset], "
+    done
+else
+    multirun sample sample.py "generator=$(join "${GENERATORS[@]}")" method=lhs "n_samples=$N_SAMPLES" seed=42 \
+        "${SAMPLE[@]}"
+fi
+DATASETS="${DATASETS%, }}"
 multirun_one study study.py "$DATASETS" "${STUDY[@]}"
 TRAIN_SWEEPS=("$(stage_dir train)")
 ((${#NOHEI[@]})) && TRAIN_SWEEPS+=("$(stage_dir train_nohei)")

@@ -362,7 +362,7 @@ def test_pathology_study_finetune_form(tmp_path, monkeypatch):
     ckpt = tmp_path / "ckpt_9.pt"
     ckpt.touch()
     flags = ("--finetune", str(ckpt), "--iterations", "300", "--set", "assist=none mee.alpha=3.0")
-    train, nohei, sample, study, report = dry_run("pathology_study", *flags)
+    train, nohei, *samples, study, report = dry_run("pathology_study", *flags)
     for cmd, n in ((train, 5), (nohei, 1)):
         ov = overrides_of(cmd)
         assert ov["init_from"] == str(ckpt.resolve()) and ov["iterations"] == "300" and ov["exo"] == "gems"
@@ -370,17 +370,33 @@ def test_pathology_study_finetune_form(tmp_path, monkeypatch):
         assert_valid_train_jobs(cmd, n)
     assert overrides_of(nohei)["reward"] == "none" and overrides_of(nohei)["pathology"] == "calcaneal"
     assert "reward" not in overrides_of(train)  # train.py's default, r_HEI
-    gens = overrides_of(sample)["generator"].split(",")
-    assert gens == [f"{d}/generator.pt" for d in job_dirs(train) + job_dirs(nohei)]
+    rows = ["calcaneal", "footdrop", "equinus", "crouch", "waddling", "calcaneal_nohei"]
+    # one dataset per shipped export (the budget's), filed by its row, from start phase 0.4, >= 2,000 valid
+    assert [overrides_of(c)["generator"] for c in samples] == [
+        f"models/pathology_{r}/generator.pt" for r in rows
+    ]
+    for row, cmd in zip(rows, samples, strict=True):
+        ov = overrides_of(cmd)
+        assert (
+            ov["dataset_dir"] == f"{ov['hydra.sweep.dir']}/{row}/dataset" and ov["hydra.sweep.subdir"] == row
+        )
+        assert (
+            ov["rollout.phase0"] == "0.4" and int(ov["n_samples"]) >= 2000 and ov["rollout.n_cycles"] == "10"
+        )
     datasets = compose_job("study.py", expand(study)[0]).datasets
-    assert list(datasets) == ["calcaneal", "footdrop", "equinus", "crouch", "waddling", "calcaneal_nohei"]
-    assert [p for paths in datasets.values() for p in paths] == [f"{d}/dataset" for d in job_dirs(sample)]
+    assert list(datasets) == rows
+    assert [p for paths in datasets.values() for p in paths] == [
+        overrides_of(c)["dataset_dir"] for c in samples
+    ]
     assert overrides_of(report)["label_by"] == "[pathology,reward]"
     # one preset at a time: only its jobs, and the reward=none stage only with calcaneal
     monkeypatch.setenv("EXOPLORE_PATHOLOGIES", "crouch")
     train, sample, study, report = dry_run("pathology_study", *flags)
     assert overrides_of(train)["pathology"] == "crouch"
-    assert overrides_of(sample)["generator"] == f"{job_dirs(train)[0]}/generator.pt"
+    assert overrides_of(sample)["generator"] == "models/pathology_crouch/generator.pt"
+    (job,) = expand(sample)  # the shipped crouch export: the whole sample config validates
+    validate_job("sample.py", compose_job("sample.py", job))
+    assert list(compose_job("study.py", expand(study)[0]).datasets) == ["crouch"]
 
 
 def test_pipeline_is_train_sample_optimize_report():
