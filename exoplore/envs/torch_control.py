@@ -78,8 +78,9 @@ class WarpFields:
         self.backend, self.maxval = backend, MAXVAL
         tf = backend.torch_field
         self.qpos, self.qvel, self.qacc, self.ctrl = (tf(k) for k in ("qpos", "qvel", "qacc", "ctrl"))
-        self.M = tf("M").reshape(backend.nsim, -1)
-        self.f = {name: tf(name).reshape(backend.nsim, -1) for name in FIELDS}
+        # view, not reshape: a copy would go stale after the first physics step (view raises instead)
+        self.M = tf("M").view(backend.nsim, -1)
+        self.f = {name: tf(name).view(backend.nsim, -1) for name in FIELDS}
         self.constraint = tf("qfrc_constraint")
 
     def begin(self) -> None:
