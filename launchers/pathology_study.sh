@@ -17,7 +17,8 @@
 # (EXOPLORE_PATHOLOGIES=crouch,equinus: only these presets; the budget rule, every severity bin's
 # mean episode length above 10 s and its draw probability settled: report.py's severity_bins.csv,
 # docs/training.md sec. 9.2)
-# Stages: train, train_nohei -> sample (one job per generator) -> study -> report.
+# Stages: train, train_nohei -> sample (one job per generator) -> study [--finetune: -> kinematics ->
+# kinematics_report (tools/pathology_kinematics.py)] -> report.
 
 source "$(dirname "${BASH_SOURCE[0]}")/_common.sh"
 EXPERIMENT=pathology_study
@@ -97,6 +98,26 @@ else
 fi
 DATASETS="${DATASETS%, }}"
 multirun_one study study.py "$DATASETS" "${STUDY[@]}"
+if [[ -n "$FINETUNE" ]]; then
+    # kinematics (paper appendix): every shipped generator at 3.5 km/h along the human step length /
+    # cadence relation (hei_response.human_gait_ratios: stride 0.941, cadence 0.848), exo on at
+    # kappa 0, at its severity range's two ends and middle; and the healthy exo walker beside them
+    KIN_GAIT="stride_ratio: 0.941, cadence_ratio: 0.848, kappa: 0, delay: 0"
+    KIN_COMMON=("rollout.phase0=$PHASE0" video.enabled=false)
+    KIN_ROWS=()
+    for row in "${PATHOLOGIES[@]}" "${NOHEI[@]/%/_nohei}"; do
+        read -r lo mid hi < <("$PYTHON" -c 'import sys; from omegaconf import OmegaConf as O
+lo, hi = O.load(f"conf/pathology/{sys.argv[1]}.yaml").severity; print(lo, (lo + hi) / 2, hi)' "${row%_nohei}")
+        multirun_one kinematics rollout.py "generator=models/pathology_$row/generator.pt" \
+            "samples=[{$KIN_GAIT, severity: $lo}, {$KIN_GAIT, severity: $mid}, {$KIN_GAIT, severity: $hi}]" \
+            env.num_envs=3 "${KIN_COMMON[@]}" "hydra.sweep.subdir=$row"
+        KIN_ROWS+=("$row=$(stage_dir kinematics)/$row")
+    done
+    multirun_one kinematics rollout.py generator=models/healthy_gems/generator.pt "samples=[{$KIN_GAIT}]" \
+        env.num_envs=1 "${KIN_COMMON[@]}" hydra.sweep.subdir=healthy
+    want_stage kinematics_report && run_cmd kinematics_report "$PYTHON" tools/pathology_kinematics.py \
+        --healthy "$(stage_dir kinematics)/healthy" "${KIN_ROWS[@]}" --out "$(stage_dir kinematics_report)"
+fi
 TRAIN_SWEEPS=("$(stage_dir train)")
 ((${#NOHEI[@]})) && TRAIN_SWEEPS+=("$(stage_dir train_nohei)")
 single report report.py "sweeps=[$(join "${TRAIN_SWEEPS[@]}" "$(stage_dir sample)" "$(stage_dir study)")]" \

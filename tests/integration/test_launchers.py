@@ -27,6 +27,7 @@ import exoplore.apps.rollout  # noqa: F401  (rollout_schema)
 import exoplore.apps.sample  # noqa: F401  (sample_schema)
 import exoplore.apps.study  # noqa: F401  (study_schema)
 import exoplore.config  # noqa: F401  (train_schema)
+from exoplore.analysis.hei_response import human_gait_ratios
 
 torch.set_num_threads(1)
 
@@ -356,13 +357,16 @@ def test_pathology_study_datasets_match_sample_jobs():
         assert f"/{preset}_seed" in gens[k]
 
 
+STUDY_STAGES = "train,train_nohei,sample,study"
+
+
 def test_pathology_study_finetune_form(tmp_path, monkeypatch):
     """--finetune: five presets with r_HEI plus calcaneal without it, all from one checkpoint for
     the same iterations; the sample stage reads those six, the study files each under its row."""
     ckpt = tmp_path / "ckpt_9.pt"
     ckpt.touch()
     flags = ("--finetune", str(ckpt), "--iterations", "300", "--set", "assist=none mee.alpha=3.0")
-    train, nohei, *samples, study, report = dry_run("pathology_study", *flags)
+    train, nohei, *samples, study = (c for c in dry_run("pathology_study", *flags, "--stages", STUDY_STAGES))
     for cmd, n in ((train, 5), (nohei, 1)):
         ov = overrides_of(cmd)
         assert ov["init_from"] == str(ckpt.resolve()) and ov["iterations"] == "300" and ov["exo"] == "gems"
@@ -388,15 +392,51 @@ def test_pathology_study_finetune_form(tmp_path, monkeypatch):
     assert [p for paths in datasets.values() for p in paths] == [
         overrides_of(c)["dataset_dir"] for c in samples
     ]
+    (report,) = dry_run("pathology_study", *flags, "--stages", "report")
     assert overrides_of(report)["label_by"] == "[pathology,reward]"
     # one preset at a time: only its jobs, and the reward=none stage only with calcaneal
     monkeypatch.setenv("EXOPLORE_PATHOLOGIES", "crouch")
-    train, sample, study, report = dry_run("pathology_study", *flags)
+    train, sample, study = dry_run("pathology_study", *flags, "--stages", STUDY_STAGES)
     assert overrides_of(train)["pathology"] == "crouch"
     assert overrides_of(sample)["generator"] == "models/pathology_crouch/generator.pt"
     (job,) = expand(sample)  # the shipped crouch export: the whole sample config validates
     validate_job("sample.py", compose_job("sample.py", job))
     assert list(compose_job("study.py", expand(study)[0]).datasets) == ["crouch"]
+
+
+def test_pathology_study_kinematics_stages(tmp_path):
+    """--finetune: each shipped export at 3.5 km/h on the human step length / cadence relation, at
+    its severity range's ends and middle, and the healthy exo walker; the report stage plots them."""
+    ckpt = tmp_path / "ckpt_9.pt"
+    ckpt.touch()
+    flags = ("--finetune", str(ckpt), "--iterations", "300", "--stages", "kinematics,kinematics_report")
+    *runs, plot = dry_run("pathology_study", *flags)
+    stride, cadence = human_gait_ratios(3.5 / 3.6)
+    rows = {}
+    for cmd in runs:
+        (job,) = expand(cmd)
+        cfg = compose_job("rollout.py", job)
+        rows[overrides_of(cmd)["hydra.sweep.subdir"]] = cfg
+        assert {(round(s.stride_ratio, 3), round(s.cadence_ratio, 3)) for s in cfg.samples} == {
+            (round(stride, 3), round(cadence, 3))
+        }
+        assert {s.kappa for s in cfg.samples} == {0} and cfg.rollout.phase0 == 0.4
+    assert list(rows) == [
+        "calcaneal",
+        "footdrop",
+        "equinus",
+        "crouch",
+        "waddling",
+        "calcaneal_nohei",
+        "healthy",
+    ]
+    crouch = OmegaConf.load(ROOT / "conf" / "pathology" / "crouch.yaml").severity  # [0.55, 1.0]
+    assert [s.severity for s in rows["crouch"].samples] == [crouch[0], sum(crouch) / 2, crouch[1]]
+    assert (
+        rows["healthy"].generator == "models/healthy_gems/generator.pt" and len(rows["healthy"].samples) == 1
+    )
+    assert plot[:2] == ["python", "tools/pathology_kinematics.py"]
+    assert f"crouch={overrides_of(runs[0])['hydra.sweep.dir']}/crouch" in plot
 
 
 def test_pipeline_is_train_sample_optimize_report():
