@@ -31,7 +31,9 @@ What is measured, and how:
   of sample.py: each size N fits on the design's first N samples and is tested on its last
   ``--test-n`` (1,000) design samples, the same rows for every size and model; ``test_rmse`` is
   against those rollouts (their own noise included) where the synthetic runs give ``clean_rmse``
-  against the noise-free landscape. ``n_rows`` counts the valid rows a size had.
+  against the noise-free landscape. ``n_rows`` counts the valid rows a size had. The stalls
+  optimize.py drops (``--min-walked-ratio``, its ``dataset.min_walked_ratio``, 0.5) are dropped here
+  too, so the GP baseline fits the same rows as the ablation's MLPs.
 
 Threads: ``--threads`` (default 1; the shared 2-core machine). The last line is one JSON object.
 """
@@ -75,9 +77,11 @@ def training_data(args) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.nda
     if not args.dataset:
         _, names, x, y, xt, clean = synthetic(args.n, seed=0)
         return names, x, y, xt, clean
+    from exoplore.apps.optimize import drop_stalled
     from exoplore.optimize.dataset import load_dataset
 
-    data = load_dataset(args.dataset)
+    # the rows optimize.py fits: stalls dropped (its dataset.min_walked_ratio), in train and test alike
+    data = drop_stalled(load_dataset(args.dataset), args.dataset, args.min_walked_ratio)
     split = data.spec.n_samples - args.test_n
     if not 1 <= args.n <= split:
         raise SystemExit(
@@ -192,7 +196,7 @@ def run_worker(kind: str, args, timeout: float, **extra) -> dict:
         str(args.test_n),
     ]
     if args.dataset:
-        cmd += ["--dataset", args.dataset]
+        cmd += ["--dataset", args.dataset, "--min-walked-ratio", str(args.min_walked_ratio)]
     for key, value in extra.items():
         cmd += [f"--{key.replace('_', '-')}", str(value)]
     try:
@@ -280,6 +284,9 @@ def main() -> None:
     p.add_argument("--quick", action="store_true", help="tiny sizes: check that the script runs")
     p.add_argument("--dataset", default="", help="a sample.py dataset dir instead of synthetic data")
     p.add_argument("--test-n", type=int, default=1000, help="--dataset: its last N design samples test")
+    p.add_argument(
+        "--min-walked-ratio", type=float, default=0.5, help="--dataset: min walked / commanded speed"
+    )
     p.add_argument("--skip-sampling", action="store_true", help="leave out the sample.py rate")
     args = p.parse_args()
     if args.worker:
