@@ -54,6 +54,7 @@ from exoplore.apps.fitting import (
     fit_cot_surrogate,
     settings_of,
 )
+from exoplore.config import check
 from exoplore.constants import SEVERITY
 from exoplore.optimize.speed import stride_interval
 from exoplore.registry import build
@@ -87,6 +88,14 @@ class StudyAppConfig(CommonSchema):
     severity_axis: str = "deviation"
     # healthy severity of presets that are not registered, e.g. {mypreset: 0}
     neutral: dict[str, float] = field(default_factory=dict)
+    # drop stalls as optimize.py does (its dataset.min_walked_ratio): rollouts that walked under
+    # this fraction of their commanded speed; null or 0 keeps every valid rollout
+    min_walked_ratio: float | None = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        ratio = self.min_walked_ratio
+        check(ratio is None or 0 <= ratio < 1, "min_walked_ratio", ratio, "null or in [0, 1)")
 
 
 @dataclass
@@ -219,9 +228,11 @@ def study_one(
     """Fit, optimise over the severity grid and fit the line for one dataset."""
     from scipy.stats import linregress
 
+    from exoplore.apps.optimize import drop_stalled
     from exoplore.optimize.dataset import load_dataset, require_valid
 
-    data = require_valid(load_dataset(path), path, MIN_SAMPLES, key=f"datasets.{preset}")
+    data = drop_stalled(load_dataset(path), path, cfg.get("min_walked_ratio"))
+    data = require_valid(data, path, MIN_SAMPLES, key=f"datasets.{preset}")
     fit = fit_cot_surrogate(data, cfg, fit_cfg)
     lo, hi = data.spec.bounds[SEVERITY]
     severities = np.linspace(lo, hi, int(cfg["n_severities"]))

@@ -249,6 +249,7 @@ CASES = [
     ("study", ["datasets={crouch: [{nan}]}"], "{nan}", 1),
     ("study", [SEV], "datasets.crouch='{nan_sev}': 0 valid samples", 1),
     ("study", [SEV, "n_severities=2"], "n_severities=2", 1),
+    ("study", [SEV, "min_walked_ratio=1.5"], "min_walked_ratio=1.5", 1),
     ("study", [SEV, "surrogate.epochs=abc"], "surrogate.epochs=abc", 2),
     ("study", [SEV, "severity_axis=log"], "severity_axis='log'", 1),
     ("study", ["datasets={limp: [{nan_sev}]}"], "limp", 1),

@@ -55,8 +55,9 @@ SETTINGS = {
 }
 
 
-def synthetic_pathology_dataset(path: Path, preset: str, seed: int, n: int = 2500) -> Path:
-    """CoT = 3 + speed bowl + 4 ((kappa - kappa*(s)) / 21)^2 + delay bowl + noise, with status files."""
+def synthetic_pathology_dataset(path: Path, preset: str, seed: int, n: int = 2500, stalled: int = 0) -> Path:
+    """CoT = 3 + speed bowl + 4 ((kappa - kappa*(s)) / 21)^2 + delay bowl + noise, with status files;
+    ``stalled`` rows per shard after the failed ones walk 0.1 x their command at CoT 40 (stalls)."""
     (lo, hi), kappa_star, cv = TRUTH[preset]
     bounds = {**{k: list(v) for k, v in DEFAULT_BOUNDS.items()}, "severity": [lo, hi]}
     writer = CoTShardWriter(path, DatasetSpec(n, bounds, "lhs", seed))
@@ -70,6 +71,9 @@ def synthetic_pathology_dataset(path: Path, preset: str, seed: int, n: int = 250
         noise = 0.02 * rng.standard_normal(index.size)
         cols["cot"] = 3.0 + 1.5 * (v - 1.25) ** 2 + kappa_term + delay_term + noise
         cols["cot"][:5] = np.nan  # failed rollouts
+        cols["cot"][5 : 5 + stalled] = 40.0
+        v = v.copy()
+        v[5 : 5 + stalled] *= 0.1  # the measured speed of a walker shuffling in place
         reason = np.where(np.isnan(cols["cot"]), "fall", "ok")
         write_status(
             path,
@@ -122,6 +126,17 @@ def test_recovers_the_sign_of_the_gain_trend_with_a_high_r2(study):
         assert row["r2"] > 0.8, row
         assert abs(row["slope"] - true_slope) < 0.2 * abs(true_slope), row
         assert row["n_nan_dropped"] == 15 and row["n_samples"] == 2500 - 15  # 5 NaN per shard of 1000
+
+
+def test_stalls_are_dropped_as_optimize_drops_them(tmp_path):
+    """min_walked_ratio (0.5, optimize.py's): 10 stalls per shard at CoT 40 leave the fit; the trend
+    is still recovered. Kept (null), they are fitted."""
+    path = synthetic_pathology_dataset(tmp_path / "crouch", "crouch", seed=1, stalled=10)
+    data = {"crouch": [path]}
+    (row,) = pathology_study(data, {**SETTINGS, "min_walked_ratio": 0.5}, tmp_path / "out")
+    assert row["n_samples"] == 2500 - 15 - 30 and row["trend"] == "rises" and row["r2"] > 0.8, row
+    (kept,) = pathology_study(data, {**SETTINGS, "min_walked_ratio": None}, tmp_path / "out_kept")
+    assert kept["n_samples"] == 2500 - 15
 
 
 def test_table_curves_cv_and_figure_are_written(study):
