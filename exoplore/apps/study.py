@@ -28,8 +28,10 @@ and gain, so it mostly compares datasets drawn from the same box).
 Outputs in ``out_dir``: ``pathology_optimal_gain.csv`` (one row per preset, seed and severity;
 ``mean_cot`` in the dataset's unit, ``mean_cot_unit``, empty where sample.py recorded none),
 ``pathology_fits.csv`` (the table: one row per preset and seed), ``pathology_gain_vs_severity.png``
-(one panel per preset, one line per seed with its R^2), ``pathology_cv.png`` and
-``study_summary.json``.
+(one panel per preset, one line per seed with its R^2), ``pathology_cv.png``,
+``pathology_paper.csv|md`` (each fit beside the paper's R^2 and trend for its row:
+exoplore/analysis/pathology_paper.py) and ``study_summary.json``. Stalls are dropped as
+optimize.py drops them (``min_walked_ratio``).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
+from exoplore.analysis.pathology_paper import comparison_markdown, comparison_rows
 from exoplore.apps.common import run_dir
 from exoplore.apps.fitting import (
     CommonSchema,
@@ -73,6 +76,7 @@ MIN_SAMPLES = 10  # valid samples per dataset: fewer cannot fit a surrogate
 AXES = ("deviation", "raw")
 GAIN_CSV, FITS_CSV = "pathology_optimal_gain.csv", "pathology_fits.csv"
 GAIN_PNG, CV_PNG, SUMMARY = "pathology_gain_vs_severity.png", "pathology_cv.png", "study_summary.json"
+PAPER_CSV, PAPER_MD = "pathology_paper.csv", "pathology_paper.md"  # ours beside the paper's R^2 and trend
 
 
 @dataclass
@@ -120,11 +124,15 @@ class SeedFit:
 
 
 def neutral_severity(preset: str, overrides: Mapping[str, float] | None = None) -> float:
-    """The severity without effect: from ``overrides`` or the registered preset (0 or 1)."""
+    """The severity without effect: from ``overrides`` or the registered preset (0 or 1); a row
+    named ``<preset>_<variant>`` (``calcaneal_nohei``: the preset trained without r_HEI) is its preset's."""
     if overrides and preset in overrides:
         return float(overrides[preset])
     from exoplore.pathology import PATHOLOGIES
 
+    base = next((name for name in PATHOLOGIES.names() if preset.startswith(f"{name}_")), None)
+    if preset not in PATHOLOGIES.names() and base is not None:
+        preset = base
     if preset not in PATHOLOGIES.names():
         raise ValueError(
             f"preset {preset!r} is not a registered pathology "
@@ -348,6 +356,9 @@ def pathology_study(
     table = [asdict(f) for f in fits]
     write_rows(out / GAIN_CSV, curves)
     write_rows(out / FITS_CSV, table)
+    beside_paper = comparison_rows(table)  # the paper's R^2 and trend per row (pathology_paper.py)
+    write_rows(out / PAPER_CSV, beside_paper)
+    (out / PAPER_MD).write_text(comparison_markdown(beside_paper))
     plot_gain_vs_severity(fits, curves, cfg["severity_axis"], out / GAIN_PNG)
     plot_cv(fits, out / CV_PNG)
     per_preset = {}
@@ -365,7 +376,7 @@ def pathology_study(
         "speeds_m_s": speeds.tolist(),
         "severity_axis": cfg["severity_axis"],
         "presets": per_preset,
-        "files": [GAIN_CSV, FITS_CSV, GAIN_PNG, CV_PNG],
+        "files": [GAIN_CSV, FITS_CSV, GAIN_PNG, CV_PNG, PAPER_CSV, PAPER_MD],
     }
     (out / SUMMARY).write_text(json.dumps(summary, indent=1))
     return table
