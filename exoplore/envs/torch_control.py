@@ -85,7 +85,7 @@ class WarpFields:
 
     def begin(self) -> None:
         """Send the host's applied forces and (changed) muscle parameters to the device."""
-        self.backend._upload()
+        self.backend.send()
 
     def stream(self) -> contextlib.AbstractContextManager:
         """On a GPU, torch runs on Warp's stream: its writes (the controls) and Warp's kernels are
@@ -98,17 +98,14 @@ class WarpFields:
         return torch.cuda.stream(wp.stream_to_torch(wp.get_stream(self.backend.device)))
 
     def step(self, ctrl: torch.Tensor) -> torch.Tensor:
-        import warp as wp
-
         self.ctrl.copy_(ctrl)
-        with wp.ScopedDevice(self.backend.device):
-            self.backend._advance_once()
+        self.backend.advance()
         bounded = [(x.abs() <= self.maxval).all(1) for x in (self.qpos, self.qvel, self.qacc)]
         return ~(bounded[0] & bounded[1] & bounded[2])  # NaN fails the comparison too
 
     def end(self) -> None:
-        self.backend._download()
-        self.backend._check()
+        """The host mirrors (and ``unstable``, buffer overflows included) from the device."""
+        self.backend.receive()
 
 
 def check_no_assist(sim) -> None:

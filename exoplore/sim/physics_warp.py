@@ -261,10 +261,24 @@ class WarpBackend(PhysicsBackend):
     def step(self, ctrl: np.ndarray | None = None, nstep: int = 1) -> np.ndarray:
         if ctrl is not None:
             self._ctrl[:] = ctrl
+        self.send()
+        for _ in range(nstep):
+            self.advance()
+        return self.receive()
+
+    # --- the device path (env.control_loop=torch, exoplore/envs/torch_control.py) ---------------
+    def send(self) -> None:
+        """Host -> device: the controls, applied forces and (changed) muscle parameters."""
         self._upload()
+
+    def advance(self) -> None:
+        """One physics step of every world on what the device holds (no host copies)."""
         with wp.ScopedDevice(self.device):
-            for _ in range(nstep):
-                self._advance_once()
+            self._advance_once()
+
+    def receive(self) -> np.ndarray:
+        """Device -> host: the state and bound fields; returns the worlds that became unstable
+        (out of bounds or a buffer overflow) since the last check."""
         self._download()
         return self._check()
 
